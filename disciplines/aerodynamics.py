@@ -38,6 +38,7 @@ import numpy as np
 from disciplines.common import (FLOAT_ERRORS, NodeComponent, const as _c, declare_preset_options, node_arrays,
                                 one_real_node, preset_parameters)
 from mdo.errors import InputError
+from mdo.jit import PointKernel, jitable
 
 #: Parameter set B: baseline "winged SSTO" with S_ref = 300 m^2 (recommended, physics-models.md section 4).
 AERO_SET_B = dict(c_h=0.35, c_s=2.6, delta=0.8, k_h=1.0, k_s=-0.8, a_h=0.018, delta_a=0.022, tau_M=2.0, n=2.0)
@@ -73,6 +74,7 @@ def _array_constants(k: tuple) -> tuple:
     return tuple(_c(x) for x in k[:-1]) + (k[-1],)
 
 
+@jitable
 def _coefficient_values(alpha, mach, k: tuple, sin, cos, sqrt):
     """C_L, C_D only (the compute path) with the fewest operations, in either arithmetic: numpy
     arrays with ``_array_constants`` and ufuncs, or one node's floats with ``math``."""
@@ -92,6 +94,20 @@ def _coefficient_values(alpha, mach, k: tuple, sin, cos, sqrt):
         ca0 = delta_a * u ** (-0.5 * n) + a_h
     cn = sa * (cna * ca + kn * sa)
     return cn * ca - ca0 * sa, cn * sa + ca0 * ca
+
+
+@jitable
+def _forces(alpha, mach, q, s_ref, k, sin, cos, sqrt):
+    """C_L, C_D, lift, drag in either arithmetic (the component's compute and its point kernel)."""
+    cl, cd = _coefficient_values(alpha, mach, k, sin, cos, sqrt)
+    qs = q * s_ref
+    return cl, cd, qs * cl, qs * cd
+
+
+@jitable
+def _flow(v, a, rho, half):
+    """Mach number and dynamic pressure."""
+    return v / a, half * rho * v * v
 
 
 def aero_coefficients(alpha, mach, params: dict | None = None, derivatives: bool = False):
@@ -156,9 +172,10 @@ class FlowConditions(NodeComponent):
 
     def compute(self, inputs, outputs):
         # three ufunc calls: a one-node float path would cost as much as it saves
-        v = inputs["v"]
-        outputs["mach"] = v / inputs["a"]
-        outputs["q"] = _HALF * inputs["rho"] * v * v
+        outputs["mach"], outputs["q"] = _flow(inputs["v"], inputs["a"], inputs["rho"], _HALF)
+
+    def point_kernel(self):
+        return PointKernel(_flow, ("v", "a", "rho"), ("mach", "q"), (0.5,))
 
     def compute_partials(self, inputs, partials):
         v, a, rho = inputs["v"], inputs["a"], inputs["rho"]
@@ -208,18 +225,17 @@ class Aerodynamics(NodeComponent):
         x = one_real_node(alpha, mach, q, s_ref) if self._one else None
         if x is not None:
             try:
-                cl, cd = _coefficient_values(x[0], x[1], self._floats, math.sin, math.cos, math.sqrt)
-                qs = x[2] * x[3]
-                outputs["CL"], outputs["CD"], outputs["lift"], outputs["drag"] = node_arrays(cl, cd, qs * cl, qs * cd)
+                vals = node_arrays(*_forces(*x, self._floats, math.sin, math.cos, math.sqrt))
+                outputs["CL"], outputs["CD"], outputs["lift"], outputs["drag"] = vals
                 return
             except FLOAT_ERRORS:
                 pass
-        cl, cd = _coefficient_values(alpha, mach, self._arrays, np.sin, np.cos, np.sqrt)
-        qs = q * s_ref
-        outputs["CL"] = cl
-        outputs["CD"] = cd
-        outputs["lift"] = qs * cl
-        outputs["drag"] = qs * cd
+        outputs["CL"], outputs["CD"], outputs["lift"], outputs["drag"] = _forces(
+            alpha, mach, q, s_ref, self._arrays, np.sin, np.cos, np.sqrt)
+
+    def point_kernel(self):
+        return PointKernel(_forces, ("alpha", "mach", "q", "S_ref"), ("CL", "CD", "lift", "drag"),
+                           (self._floats, np.sin, np.cos, np.sqrt))
 
     def compute_partials(self, inputs, partials):
         cl, cd, cl_a, cl_m, cd_a, cd_m = aero_coefficients(inputs["alpha"], inputs["mach"], self._params,

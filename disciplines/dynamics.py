@@ -34,6 +34,7 @@ import numpy as np
 
 from disciplines.common import FLOAT_ERRORS, NodeComponent, node_arrays, one_real_node
 from disciplines.environment import OMEGA_EARTH
+from mdo.jit import PointKernel, jitable
 
 _STATE_UNITS = {"r": "m", "lon": "rad", "lat": "rad", "v": "m/s", "gamma": "rad", "chi": "rad", "m": "kg"}
 _RATE_UNITS = {"r": "m/s", "lon": "rad/s", "lat": "rad/s", "v": "m/s**2", "gamma": "rad/s", "chi": "rad/s",
@@ -60,6 +61,7 @@ _KERNEL_INPUTS = ("r", "lat", "v", "gamma", "chi", "m", "alpha", "bank", "thrust
 _RATES = ("r_dot", "lon_dot", "lat_dot", "v_dot", "gamma_dot", "chi_dot", "m_dot")
 
 
+@jitable
 def _rates(r, lat, v, gam, chi, m, al, mu, thr, lift, drag, g_r, g_p, mdot, sin, cos, w2, w2x):
     """The seven state rates, in either arithmetic: numpy arrays with ufuncs and 0-d constants
     (w2 = omega^2, w2x = 2 omega), or one node's floats with ``math`` (the hot path of every
@@ -122,6 +124,9 @@ class EquationsOfMotion(NodeComponent):
             rates = _rates(*args, np.sin, np.cos, *self._w_arrays)
         for name, val in zip(_RATES, rates):
             outputs[name] = val
+
+    def point_kernel(self):
+        return PointKernel(_rates, _KERNEL_INPUTS, _RATES, (np.sin, np.cos) + self._w_floats)
 
     def compute_partials(self, inputs, J):
         w = self.options["omega"]

@@ -61,6 +61,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from disciplines.common import FLOAT_ERRORS, NodeComponent, const as _c, node_arrays, one_real_node
+from mdo.jit import PointKernel, jitable
 
 logger = logging.getLogger(__name__)
 
@@ -207,6 +208,7 @@ def _tail_join():
 _TAIL_LNRHO, _TAIL_DLNRHO, _TAIL_LNT, _TAIL_DLNT = _tail_join()
 
 
+@jitable
 def _tail(z):
     """Above 125 km: slopes of ln rho, ln T relax from their 125 km values to -1/H and 0."""
     u = z - Z_TOP_FIT
@@ -452,17 +454,42 @@ _SMOOTH_FAST_LO = SMOOTH_Z_MIN
 _SMOOTH_FAST_HI = SMOOTH_Z_MAX - SMOOTH_DZ
 
 
-def _smooth_values_one(z: float):
-    """``_smooth_values`` for one real altitude in float arithmetic, or None outside the
-    fast range (NaN included): then the array path decides."""
-    if not _SMOOTH_FAST_LO <= z <= _SMOOTH_FAST_HI:
-        return None
-    c = _spline_value_rows()[int((z - SMOOTH_Z_MIN) * (1.0 / SMOOTH_DZ))]
+@jitable
+def _smooth_point_covers(z):
+    """``_smooth_point`` is the smooth form at z: from the grid's bottom up, and NaN (which it
+    returns as NaN, as the array form does)."""
+    return not z < SMOOTH_Z_MIN
+
+
+@jitable
+def _smooth_point(z, rows, exp, sqrt, k_t):
+    """``(T, p, rho, a)`` of the smooth form at one altitude z >= SMOOTH_Z_MIN, as
+    ``_smooth_values_split`` gives it: the spline of z's interval (rows[i] is interval i's
+    coefficients: ``_spline_value_rows()`` in Python, its 2-D array when compiled), and above the
+    grid the exact form's tail."""
+    if not z <= SMOOTH_Z_MAX:  # NaN too: it must not reach the index arithmetic
+        t, _, lnp, _, lnr, _ = _tail(z)
+        return t, exp(lnp), exp(lnr), sqrt(GAMMA_AIR * R_AIR * t)
+    c = rows[min(int((z - SMOOTH_Z_MIN) * (1.0 / SMOOTH_DZ)), len(rows) - 1)]
     s = z - c[12]
     lnrho = ((c[0] * s + c[3]) * s + c[6]) * s + c[9]
     lnp = ((c[1] * s + c[4]) * s + c[7]) * s + c[10]
     a = ((c[2] * s + c[5]) * s + c[8]) * s + c[11]
-    return _K_T_FLOAT * a * a, math.exp(lnp), math.exp(lnrho), a
+    return k_t * a * a, exp(lnp), exp(lnrho), a
+
+
+def _smooth_values_one(z: float):
+    """``_smooth_values`` for one real altitude in float arithmetic, or None in the fast range's
+    complement (NaN included): then the array path decides."""
+    if not _SMOOTH_FAST_LO <= z <= _SMOOTH_FAST_HI:
+        return None
+    return _smooth_point(z, _spline_value_rows(), math.exp, math.sqrt, _K_T_FLOAT)
+
+
+@functools.lru_cache(maxsize=1)
+def _spline_point_table():
+    """``_spline_value_table`` with one row per interval, for the compiled point form."""
+    return np.ascontiguousarray(_spline_value_table().T)
 
 
 def us76_smooth_with_derivatives(h):
@@ -553,6 +580,14 @@ _GRAVITY_CONSTANTS = (WGS84_A, -MU_EARTH / WGS84_A ** 2, -4.5 * J2, 1.5 * J2, -1
 _GRAVITY_ARRAY = tuple(_c(k) for k in _GRAVITY_CONSTANTS)
 
 
+@jitable
+def _gravity_above_floor(r, lat):
+    """``_gravity_kernel`` is the model at r: above the soft floor (and NaN, which it returns as
+    NaN, as the general form does)."""
+    return not r < _R_FLOOR
+
+
+@jitable
 def _gravity_kernel(r, lat, sin, cos, k):
     """g_r, g_phi above the soft floor, in either arithmetic: numpy arrays with ``k`` =
     ``_GRAVITY_ARRAY`` or one node's floats with ``math`` functions and ``_GRAVITY_CONSTANTS``."""
@@ -612,6 +647,7 @@ _ALTITUDE_CONSTANTS = (WGS84_A * WGS84_B, WGS84_B ** 2, WGS84_A ** 2)
 _ALTITUDE_ARRAY = tuple(_c(k) for k in _ALTITUDE_CONSTANTS)
 
 
+@jitable
 def _altitude_kernel(r, lat, sin, cos, sqrt, k):
     """h = r - R_ell(lat): ellipsoid_radius without its slope, in the same operation order
     (numpy arrays with ``_ALTITUDE_ARRAY``, or floats with ``math`` and ``_ALTITUDE_CONSTANTS``)."""
@@ -677,6 +713,12 @@ class Atmosphere(NodeComponent):
         outputs["rho"] = rho
         outputs["a"] = a
 
+    def point_kernel(self):
+        if not self._smooth:
+            return None
+        return PointKernel(_smooth_point, ("h",), ("T", "p", "rho", "a"),
+                           (_spline_point_table(), np.exp, np.sqrt, _K_T_FLOAT), valid=_smooth_point_covers)
+
     def compute_partials(self, inputs, partials):
         _, ders = self._evaluate(inputs["h"])
         for name, d in zip(("T", "p", "rho", "a"), ders):
@@ -711,6 +753,10 @@ class Gravity(NodeComponent):
         outputs["g_r"] = g_r
         outputs["g_phi"] = g_phi
 
+    def point_kernel(self):
+        return PointKernel(_gravity_kernel, ("r", "lat"), ("g_r", "g_phi"), (np.sin, np.cos, _GRAVITY_CONSTANTS),
+                           valid=_gravity_above_floor)
+
     def compute_partials(self, inputs, partials):
         _, _, grr, grl, gpr, gpl = gravity_with_derivatives(inputs["r"], inputs["lat"])
         partials["g_r", "r"] = grr
@@ -743,6 +789,9 @@ class Altitude(NodeComponent):
             except FLOAT_ERRORS:
                 pass
         outputs["h"] = _altitude_kernel(r, lat, np.sin, np.cos, np.sqrt, _ALTITUDE_ARRAY)
+
+    def point_kernel(self):
+        return PointKernel(_altitude_kernel, ("r", "lat"), ("h",), (np.sin, np.cos, np.sqrt, _ALTITUDE_CONSTANTS))
 
     def compute_partials(self, inputs, partials):
         partials["h", "lat"] = -ellipsoid_radius(inputs["lat"])[1]

@@ -35,6 +35,7 @@ from disciplines.environment import G0
 from mdo.errors import InputError
 from mdo.fmu import FMUComponent
 from mdo.fmu_build import engine_fmu_path
+from mdo.jit import PointKernel, jitable
 
 #: SABRE-like calibrated surrogate (physics-models.md section 5); the agreed interface default.
 AB_SABRE = dict(isp_pk=4000.0, mach_pk=4.0, w_mach=5.0, rhov_ref=40.0, n=2.0, k_tau=0.2, mdot_max=50.0)
@@ -43,6 +44,17 @@ AB_BASELINE = dict(isp_pk=3500.0, mach_pk=3.0, w_mach=4.0, rhov_ref=60.0, n=2.0,
 AB_PRESETS = {"sabre": AB_SABRE, "baseline": AB_BASELINE}
 AB_PARAMETERS = tuple(AB_SABRE)
 _G0 = np.array(G0)              # 0-d: as a ufunc operand it skips the Python-scalar conversion
+
+
+@jitable
+def _rocket(tau, p, f_vac, isp, a_e, g0):
+    """Thrust and propellant flow, in either arithmetic."""
+    return tau * (f_vac - p * a_e), tau * f_vac / (g0 * isp)
+
+
+@jitable
+def _isp_positive(tau, p, f_vac, isp, a_e):
+    return isp > 0.0
 
 
 class Rocket(NodeComponent):
@@ -81,11 +93,14 @@ class Rocket(NodeComponent):
         self._check_isp(isp)
         x = one_real_node(tau, p, f_vac, isp, a_e) if self._one else None
         if x is not None:      # one node: float arithmetic (Isp > 0 is checked, so no division by zero)
-            tau, p, f_vac, isp, a_e = x
-            outputs["thrust"], outputs["mdot"] = node_arrays(tau * (f_vac - p * a_e), tau * f_vac / (G0 * isp))
+            outputs["thrust"], outputs["mdot"] = node_arrays(*_rocket(*x, G0))
             return
-        outputs["thrust"] = tau * (f_vac - p * a_e)
-        outputs["mdot"] = tau * f_vac / (_G0 * isp)
+        outputs["thrust"], outputs["mdot"] = _rocket(tau, p, f_vac, isp, a_e, _G0)
+
+    def point_kernel(self):
+        # a non-positive Isp fails the validity test, so the general compute raises its InputError
+        return PointKernel(_rocket, ("throttle", "p", "F_vac", "Isp", "A_e"), ("thrust", "mdot"), (G0,),
+                           valid=_isp_positive)
 
     def compute_partials(self, inputs, partials):
         tau, p = inputs["throttle"], inputs["p"]

@@ -22,6 +22,7 @@ from openmdao.core.component import Component
 from openmdao.utils.units import unit_conversion
 
 from mdo.errors import InputError
+from mdo.propagation.fused import build_fused_kernel
 
 _log = logging.getLogger(__name__)
 
@@ -210,16 +211,30 @@ class FastODE:
             else:
                 compute(ins, outs)
 
-    def kernel(self, x_inputs, u_inputs, rate_outputs):
+    def kernel(self, x_inputs, u_inputs, rate_outputs, fused: bool = True):
         """A right-hand side f(x, u, t, out) for the Runge-Kutta stages (t is not used).
 
         Row i of x goes to promoted input x_inputs[i] (None: the ODE does not
         read it), row j of u to u_inputs[j]; every component runs; row i of out
-        receives promoted output rate_outputs[i]. It is evaluate() with the
-        setting and reading written out as straight-line code, generated once:
-        at a few microseconds of component time per stage, the loops, tuple
-        unpacking and calls of the generic path are a sizeable share.
+        receives promoted output rate_outputs[i]. After a call, output() gives
+        the values of that call (until the next one).
+
+        With numba, runs of components that offer a point kernel are compiled
+        into one loop over the nodes each (`mdo.propagation.fused`); fused=False,
+        or nothing to fuse, gives the generic kernel.
         """
+        generic = self._generic_kernel(x_inputs, u_inputs, rate_outputs)
+        if fused:
+            fast = build_fused_kernel(self, x_inputs, u_inputs, rate_outputs, generic)
+            if fast is not None:
+                return fast
+        return generic
+
+    def _generic_kernel(self, x_inputs, u_inputs, rate_outputs):
+        """kernel() through every component's compute: evaluate() with the setting and reading
+        written out as straight-line code, generated once (at a few microseconds of component
+        time per stage, the loops, tuple unpacking and calls of the generic path are a sizeable
+        share)."""
         ns: dict[str, Any] = {"_vec": self._compute_with_vectors}
         lines = ["def kernel(x, u, t, out):"]
         refs: dict[int, str] = {}
