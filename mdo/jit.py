@@ -15,10 +15,14 @@ through numpy with the same results to round-off.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import os
+import sys
+import types
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -66,8 +70,18 @@ class PointKernel:
     valid_consts: tuple = field(default=())
 
 
+@functools.lru_cache(maxsize=None)
+def _file_digest(path: str) -> str:
+    try:
+        return hashlib.sha1(Path(path).read_bytes()).hexdigest()[:16]
+    except OSError:
+        return "nofile"
+
+
 def fingerprint(obj) -> str:
-    """A key for a constant baked into compiled code: equal values give equal keys."""
+    """A key for a constant baked into compiled code, the same in every process: equal values
+    give equal keys, and a Python function's key changes when its module's source file does
+    (the compiled code inlines it and whatever it calls there)."""
     if isinstance(obj, np.ndarray):
         return f"a{obj.dtype}{obj.shape}{hashlib.sha1(np.ascontiguousarray(obj).tobytes()).hexdigest()}"
     if isinstance(obj, tuple):
@@ -75,25 +89,65 @@ def fingerprint(obj) -> str:
     if isinstance(obj, (bool, int, float, np.floating)):
         return repr(float(obj)) if not isinstance(obj, bool) else repr(obj)
     if callable(obj):
-        return f"f{getattr(obj, '__module__', '')}.{getattr(obj, '__qualname__', getattr(obj, '__name__', ''))}" \
-               f"@{id(obj)}"
+        name = f"{getattr(obj, '__module__', '')}.{getattr(obj, '__qualname__', getattr(obj, '__name__', ''))}"
+        code = getattr(obj, "__code__", None)
+        if code is None:  # a ufunc or builtin: its name says what it is
+            return f"f{name}"
+        return f"f{name}:{_file_digest(code.co_filename)}:{hashlib.sha1(code.co_code).hexdigest()[:12]}"
     raise TypeError(f"constant of type {type(obj).__name__} cannot be baked into a compiled kernel")
+
+
+def cache_dir() -> Path | None:
+    """Where compiled kernels are kept between processes (MDO_CACHE_DIR, else the user cache
+    directory); None (compile in memory only) if it cannot be written."""
+    root = os.environ.get("MDO_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "mdo", "kernels")
+    path = Path(root)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / f".probe{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError:
+        return None
+    return path
 
 
 _COMPILED: dict[str, Callable] = {}
 
 
 def compile_source(source: str, namespace: dict, name: str, key: str) -> Callable:
-    """njit the function `name` defined by `source` with globals `namespace`; one compilation per key.
+    """njit the function `name` defined by `source` with globals `namespace`; one per key.
 
+    The source is written to the cache directory under the key's digest and imported from
+    there, so numba's on-disk cache applies: a later process loads the machine code instead of
+    compiling again (~1 s a run). The key must name every constant the code bakes in
+    (`fingerprint`), since numba's cache treats globals as fixed.
     error_model='numpy': a division by zero gives inf or NaN as in numpy (the candidate is then
     flagged by the propagator), not an exception.
     """
     fn = _COMPILED.get(key)
-    if fn is None:
-        ns = dict(namespace)
+    if fn is not None:
+        return fn
+    digest = hashlib.sha1(key.encode()).hexdigest()[:20]
+    folder = cache_dir()
+    ns = dict(namespace)
+    if folder is not None:
+        path = folder / f"kernel_{digest}.py"
+        if not path.exists():
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(source + "\n")
+            os.replace(tmp, path)  # atomic: concurrent processes write the same text
+        module = types.ModuleType(f"mdo_kernel_{digest}")
+        module.__file__ = str(path)
+        module.__dict__.update(ns)
+        sys.modules[module.__name__] = module  # numba's cache re-imports it by name on loading
+        exec(compile(path.read_text(), str(path), "exec"), module.__dict__)
+        fn = numba.njit(module.__dict__[name], error_model="numpy", nogil=True, cache=True)
+    else:
         exec(compile(source, f"<mdo fused kernel {name}>", "exec"), ns)
         fn = numba.njit(ns[name], error_model="numpy", nogil=True)
-        _COMPILED[key] = fn
-        _log.debug("compiled fused kernel %s (%d lines)", name, source.count("\n") + 1)
+    _COMPILED[key] = fn
+    _log.debug("fused kernel %s: %d lines, %s", name, source.count("\n") + 1,
+               "cached on disk" if folder is not None else "in memory")
     return fn

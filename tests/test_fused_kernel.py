@@ -214,3 +214,31 @@ def test_fused_kernel_user_ode_with_unit_conversions():
     # independent numbers: g cos(theta) and v sin(theta)
     np.testing.assert_allclose(out[2], 9.0 * np.cos(theta), rtol=1e-14)
     np.testing.assert_allclose(out[0], v * np.sin(theta), rtol=1e-14)
+
+
+def test_compiled_kernels_are_loaded_from_the_disk_cache_by_a_later_process(tmp_path):
+    """The second process finds the machine code on disk (numba cache hits, no new compilation)."""
+    import os
+    import subprocess
+    import sys
+    script = (
+        "import numpy as np\n"
+        "from disciplines.ode import SpaceplaneODE\n"
+        "from mdo.propagation.fast_ode import FastODE\n"
+        "import mdo.jit as J\n"
+        "ev = FastODE(SpaceplaneODE, {'mode': 'rocket'}, 3)\n"
+        "names = ['r_dot', 'lon_dot', 'lat_dot', 'v_dot', 'gamma_dot', 'chi_dot', 'm_dot']\n"
+        "k = ev.kernel(['r', 'lon', 'lat', 'v', 'gamma', 'chi', 'm'], ['alpha', 'throttle'], names)\n"
+        "x = np.array([[6.39e6] * 3, [0.0] * 3, [0.0] * 3, [900.0] * 3, [0.1] * 3, [1.5] * 3, [2e5] * 3])\n"
+        "out = np.zeros((7, 3))\n"
+        "k(x, np.array([[0.1] * 3, [1.0] * 3]), None, out)\n"
+        "(fn,) = J._COMPILED.values()\n"
+        "print(sum(fn.stats.cache_hits.values()), sum(fn.stats.cache_misses.values()), out[3, 0])\n")
+    env = dict(os.environ, MDO_CACHE_DIR=str(tmp_path), MDO_JIT="1")
+    runs = [subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+            for _ in range(2)]
+    first, second = (r.stdout.split() for r in runs)
+    assert first[:2] == ["0", "1"]     # compiled, then written to the cache
+    assert second[:2] == ["1", "0"]    # loaded
+    assert first[2] == second[2]
+    assert list(tmp_path.glob("kernel_*.py"))

@@ -45,6 +45,13 @@ def _point_kernel(step, n):
     return pk
 
 
+def _at(arr):
+    """Node k of an input array of n values, or its one value (a static parameter): the stride
+    s_<arr> is 1 or 0. The generated source does not depend on the number of nodes or on which
+    inputs happen to hold one value, so one compilation serves every batch size."""
+    return f"{arr}[k * s_{arr}]"
+
+
 def _conv(expr, fac, off):
     if fac == 1.0 and off == 0.0:
         return expr
@@ -182,24 +189,22 @@ def _emit_plain_step(b, py, i, views):
 
 def _compile_run(b, r, idx, pks, buf, buf_row, views, rates_done):
     """Generate and compile run r; returns (compiled function, Python argument expressions)."""
-    fast, n = b.fast, b.n
+    fast = b.fast
     ns: dict[str, Any] = {"np": np}
     key = []
     ext_args: list[str] = []        # Python expressions, evaluated at call time
     ext_name: dict[str, str] = {}   # Python expression -> numba argument name
-    ext_size: dict[str, int] = {}
     body: list[str] = []
     local: dict[tuple[int, str], str] = {}
     loaded: dict[tuple, str] = {}
     uses_x = uses_u = False
 
-    def external(expr, size):
+    def external(expr):
         name = ext_name.get(expr)
         if name is None:
             name = f"e{len(ext_args)}"
             ext_name[expr] = name
             ext_args.append(expr)
-            ext_size[name] = size
         return name
 
     def value(step, rel):
@@ -212,13 +217,10 @@ def _compile_run(b, r, idx, pks, buf, buf_row, views, rates_done):
             else:
                 if (n_st, orel) in views:
                     arr = b.ref(views[(n_st, orel)], "V")
-                    size = n
                 else:
                     pull = next(p for p in step.pulls if p[0] == rel)
                     arr = f"{b.ref(pull[1], 'd')}[{pull[2]!r}]"
-                    size = int(np.size(fast.steps[n_st].outputs[orel]))
-                e = external(arr, size)
-                expr = f"{e}[k]" if size == n else f"{e}[0]"
+                expr = _at(external(arr))
             return _conv(expr, fac, off)
         _, prom, fac, off = src
         if prom in b.x_row:
@@ -229,9 +231,7 @@ def _compile_run(b, r, idx, pks, buf, buf_row, views, rates_done):
             expr = f"u[{b.u_row[prom]}, k]"
         else:
             # set_input keeps the value in the component's units in its input dict
-            size = int(np.size(step.inputs[rel]))
-            e = external(f"{b.ref(step.inputs, 'd')}[{rel!r}]", size)
-            return f"{e}[k]" if size == n else f"{e}[0]"
+            return _at(external(f"{b.ref(step.inputs, 'd')}[{rel!r}]"))
         return _conv(expr, fac, off)
 
     def const_names(consts, prefix):
@@ -278,8 +278,9 @@ def _compile_run(b, r, idx, pks, buf, buf_row, views, rates_done):
         head.append("    if x.shape[1] != n:\n        return False")
     if uses_u:
         head.append("    if u.shape[1] != n:\n        return False")
-    for nm, size in ext_size.items():
-        head.append(f"    if {nm}.shape[0] != {'n' if size == n else 1}:\n        return False")
+    for nm in ext_name.values():
+        head.append(f"    s_{nm} = 0 if {nm}.shape[0] == 1 else 1\n"
+                    f"    if s_{nm} and {nm}.shape[0] != n:\n        return False")
     src = "\n".join(head + ["    for k in range(n):"] + body + ["    return True"])
     fn = compile_source(src, ns, "run", src + "\n#" + "|".join(key))
     return fn, ext_args
