@@ -12,10 +12,15 @@ component's float-arithmetic path against its numpy path.
 Then each component's own `compute` (and `compute_partials`) at num_nodes = 1, 20, 200: where the
 direct path's time goes.
 
+Last, the propagators' right-hand side (`FastODE.kernel`: states and controls in, state rates out)
+with the point-kernel components compiled into fused loops (numba) and without (the generic
+kernel, every component's compute), checked against each other first.
+
 Prints a table, then as the last line one JSON object. Keys without a mode name are the
 air-breathing mode (the SpaceplaneODE default), e.g. "ode_compute_us_n20"; the rocket mode's
 keys carry "rocket", e.g. "ode_rocket_compute_us_n20". The per-component compute times carry the
-component's name, e.g. "ode_compute_us_n20_gravity", "ode_rocket_compute_us_n1_eom".
+component's name, e.g. "ode_compute_us_n20_gravity", "ode_rocket_compute_us_n1_eom". The kernels:
+"ode_kernel_fused_us_n20", "ode_kernel_generic_us_n20", "ode_kernel_speedup_n20" (and rocket).
 """
 from __future__ import annotations
 
@@ -147,6 +152,26 @@ def measure(mode: str, nn: int, rng: np.random.Generator) -> dict:
     }
 
 
+def measure_kernels(mode: str, nn: int, rng: np.random.Generator) -> dict:
+    from mdo.propagation.fast_ode import FastODE
+    from disciplines.ode import CONTROLS, STATES
+    ev = FastODE(SpaceplaneODE, {"mode": mode}, nn)
+    rates = [f"{s}_dot" for s in STATES]
+    controls = [c for c in CONTROLS if c != "bank"]
+    x = np.array([np.full(nn, PAPER_INITIAL_STATE[s]) for s in STATES]) * (1 + 1e-3 * rng.uniform(-1, 1, (7, nn)))
+    u = np.array([np.full(nn, PAPER_CONTROLS[c]) for c in controls]) * (1 + 1e-2 * rng.uniform(-1, 1, (2, nn)))
+    kernels = {"fused": ev.kernel(list(STATES), controls, rates),
+               "generic": ev.kernel(list(STATES), controls, rates, fused=False)}
+    if not hasattr(kernels["fused"], "fused_runs"):
+        raise SystemExit("numba is not available (or MDO_JIT=0): no fused kernel to measure")
+    outs = {k: f(x, u, None, np.empty((7, nn))).copy() for k, f in kernels.items()}
+    # the same formulas; libm and numpy's vector exp/sin differ in the last bit, which the
+    # cancellation in gamma_dot (terms ~1e-2, sum ~1e-4) lifts to ~1e-14 relative
+    np.testing.assert_allclose(outs["fused"], outs["generic"], rtol=1e-12, atol=1e-300)
+    buf = np.empty((7, nn))
+    return {k: best_time_us(lambda f=f: f(x, u, None, buf)) for k, f in kernels.items()}
+
+
 def main() -> None:
     rng = np.random.default_rng(12345)
     figures = {}
@@ -169,6 +194,17 @@ def main() -> None:
         print(f"{name:>13s} {mode:>13s} {nn:6d} {t_c:9.1f} {t_p:9.1f}")
         prefix = "ode" if mode == "airbreathing" else f"ode_{mode}"
         figures[f"{prefix}_compute_us_n{nn}_{name}"] = round(t_c, 2)
+    print(f"\nright-hand side kernel {'mode':>13s} {'nodes':>6s} {'fused':>9s} {'generic':>9s} {'ratio':>7s}"
+          "   [us per call]")
+    for mode in MODES:
+        prefix = "ode" if mode == "airbreathing" else f"ode_{mode}"
+        for nn in NODES:
+            k = measure_kernels(mode, nn, rng)
+            ratio = k["generic"] / k["fused"]
+            print(f"{'':>22s} {mode:>13s} {nn:6d} {k['fused']:9.1f} {k['generic']:9.1f} {ratio:7.1f}")
+            figures[f"{prefix}_kernel_fused_us_n{nn}"] = round(k["fused"], 2)
+            figures[f"{prefix}_kernel_generic_us_n{nn}"] = round(k["generic"], 2)
+            figures[f"{prefix}_kernel_speedup_n{nn}"] = round(ratio, 2)
     print(json.dumps(figures))
 
 

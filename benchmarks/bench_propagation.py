@@ -2,7 +2,8 @@
 
 Prints:
 - single-shooting trajectory evaluations per second at batch 1, 20 and 200
-  (the NLP's grid, and a coarse grid of the kind a global search would use);
+  (the NLP's grid, and a coarse grid of the kind a global search would use), and at batch 20
+  on the NLP's grid with the generic (uncompiled) ODE kernel as the same-run baseline;
 - the time of one objective + constraints + Jacobian evaluation of the
   multiple-shooting NLP (run_model + colored compute_totals);
 - the time to solution from the heuristic start (heuristic + SLSQP), the
@@ -23,7 +24,16 @@ import warnings
 import numpy as np
 
 
-def _single_shooting_rate(steps, method, n, repeats, rounds=3):
+def _single_shooting_rate(steps, method, n, repeats, rounds=3, jit=True):
+    import os
+    os.environ["MDO_JIT"] = "1" if jit else "0"  # read when the propagators build their kernels
+    try:
+        return _rate(steps, method, n, repeats, rounds)
+    finally:
+        os.environ["MDO_JIT"] = "1"
+
+
+def _rate(steps, method, n, repeats, rounds):
     from disciplines import ascent as A
     from mdo.transcription.heuristic import heuristic_guess
     from mdo.transcription.guess import set_guess
@@ -94,6 +104,12 @@ def main(argv=None):
             rate = _single_shooting_rate(steps, method, n, rep)
             figs[f"traj_per_s_batch{n}{label}"] = round(rate, 1)
             print(f"single shooting, grid {method} {steps} steps/segment, batch {n:4d}: {rate:9.1f} trajectories/s")
+    # the same-run baseline: the generic kernel (every component's numpy compute, no compiled loops)
+    base = _single_shooting_rate((20, 15), "rk4", 20, 5, jit=False)
+    figs["traj_per_s_batch20_generic_kernel"] = round(base, 1)
+    figs["speedup_batch20_fused_vs_generic"] = round(figs["traj_per_s_batch20"] / base, 2)
+    print(f"single shooting, grid rk4 (20, 15), batch 20, generic kernel (no numba): {base:9.1f} trajectories/s "
+          f"(fused kernels: x{figs['speedup_batch20_fused_vs_generic']:.1f})")
     ms, colors = _nlp_eval_jac_ms(True)
     ms2, _ = _nlp_eval_jac_ms(False)
     figs["nlp_eval_jac_ms"] = round(ms, 2)
