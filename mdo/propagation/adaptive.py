@@ -45,24 +45,22 @@ class SingleODE:
         self.N = numerics
         self.ev = numerics.cache.get(1)
         spec = numerics.spec
-        self.sset = [self.ev.input_setter(s.name) if s.in_ode else None for s in spec.states]
-        self.cset = [self.ev.input_setter(c.name) for c in spec.controls]
-        self.gets = [self.ev.output_getter(s.rate_source) for s in spec.states]
+        # the propagators' kernel at one node (compiled where the components allow): after a
+        # call, outputs() reads that call's values
+        self.rhs = self.ev.kernel([s.name if s.in_ode else None for s in spec.states],
+                                  [c.name for c in spec.controls], [s.rate_source for s in spec.states])
+        self.nx = len(spec.states)
         self.nfev = 0
 
     def set_params(self, pvals):
         self.N.set_params(self.ev, pvals, 1)
 
     def __call__(self, x, u):
-        for st, v in zip(self.sset, x):
-            if st is not None:
-                st(np.array([v]))
-        for cs, v in zip(self.cset, u):
-            cs(np.array([v]))
+        out = np.empty((self.nx, 1))
         with np.errstate(all="ignore"):
-            self.ev.evaluate()
+            self.rhs(np.asarray(x, dtype=float).reshape(-1, 1), np.asarray(u, dtype=float).reshape(-1, 1), None, out)
         self.nfev += 1
-        return np.array([g()[0] for g in self.gets])
+        return out[:, 0]
 
     def outputs(self, names):
         return {n: float(np.asarray(self.ev.output(n)).ravel()[0]) for n in names}
