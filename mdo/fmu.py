@@ -17,19 +17,24 @@ in Continuous-Time Mode. Co-Simulation-only FMUs are driven as the standard
 requires: set, doStep, get; each call advances the FMU's time by
 `step_size`.
 
-The hot path calls the C functions that fmpy has bound, with preallocated
-numpy buffers: fmpy's Python wrappers build lists per call and cost several
-times more (see fmi-notes section 3). fmpy is used for metadata, extraction
-and the life cycle.
+The hot path calls the FMU library's set/get functions directly, without
+ctypes argument conversion, with argument objects made once that alias
+preallocated numpy buffers: fmpy's Python wrappers build lists per call and
+cost several times more (see fmi-notes section 3). fmpy is used for metadata,
+extraction and the life cycle. FMI 3 array FMUs without unit conversion or
+parameter inputs (the engine surrogate) take a generated fast compute
+(`FMUComponent._make_fast_compute`).
 """
 from __future__ import annotations
 
 import collections
 import ctypes
 import difflib
+import functools
 import logging
 import os
 import shutil
+import sys
 import tempfile
 import weakref
 import xml.etree.ElementTree as ET
@@ -49,6 +54,13 @@ SUPPORTED_VERSIONS = ("2.0", "3.0")
 _TMP_PREFIX = "mdo-fmu-"
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _REAL = ("Real", "Float64")
+# FMUComponent._last_set when the FMU holds exactly the current in_buf (set by compute, which then
+# saves the copy of in_buf that compute_partials compares against until it is needed).
+_HELD = "in_buf"
+# The fast compute reuses an output block once sys.getrefcount says only its ring refers to it.
+# That count is exact in CPython with the GIL; elsewhere the fast compute copies instead.
+_REFCOUNTS_EXACT = sys.implementation.name == "cpython" and getattr(sys, "_is_gil_enabled", lambda: True)()
+_RING_MAX = 8
 
 
 class FMUOutputError(FMUError, om.AnalysisError):
@@ -493,8 +505,6 @@ class FMUInstance:
         self.out_vrs = (c_uint * max(self.n_out, 1))(*[v.vr for v in self.out_vars])
         dbl = POINTER(c_double)
         p = "fmi2" if self.version == 2 else "fmi3"
-        self._set = getattr(f.dll, f"{p}SetReal" if self.version == 2 else "fmi3SetFloat64")
-        self._get = getattr(f.dll, f"{p}GetReal" if self.version == 2 else "fmi3GetFloat64")
         self._dostep = getattr(f.dll, f"{p}DoStep") if self.kind == "CS" else None
         self._dd = getattr(f.dll, f"{p}GetDirectionalDerivative") if self.provides_dd else None
         if self.version == 3 and self.kind == "CS":
@@ -505,13 +515,52 @@ class FMUInstance:
             self.in_buf = np.zeros((self.n_in, nn))
             self.out_buf = np.zeros((self.n_out, nn))
             self._in_ptr = self.in_buf.ctypes.data_as(dbl)
-            self._out_ptr = self.out_buf.ctypes.data_as(dbl)
         else:
             # Node-major (nn, n_in): each node's values are contiguous for its own set/get call.
             self.in_buf = np.zeros((nn, self.n_in))
             self.out_buf = np.zeros((nn, self.n_out))
             self._in_ptrs = [ctypes.cast(self.in_buf.ctypes.data + 8 * self.n_in * j, dbl) for j in range(nn)]
             self._out_ptrs = [ctypes.cast(self.out_buf.ctypes.data + 8 * self.n_out * j, dbl) for j in range(nn)]
+        self._out_flat = self.out_buf.reshape(-1)
+        if not self._out_flat.size:  # argmax of nothing raises; an FMU without outputs has no NaN
+            self._out_flat = np.zeros(1)
+        self._bind_raw_calls()
+
+    def _bind_raw_calls(self):
+        """The set and get of every evaluation as argument-free callables.
+
+        fmpy's bound functions declare argtypes, so ctypes converts each of the five arguments on
+        every call (~0.9 us a call). The same symbols without argtypes, called with ctypes objects
+        made once (the instance handle, the value-reference arrays, the counts as c_size_t and
+        pointers that alias in_buf/out_buf), cost ~0.35 us. The counts must be c_size_t objects:
+        a bare Python int would travel as a C int.
+        """
+        dll, v3 = self.fmu.dll, self.version == 3
+        raw_set = dll["fmi3SetFloat64" if v3 else "fmi2SetReal"]  # __getitem__: a new, unprototyped pointer
+        raw_get = dll["fmi3GetFloat64" if v3 else "fmi2GetReal"]
+        raw_set.restype = raw_get.restype = ctypes.c_int
+        inst = ctypes.c_void_p(self.inst)
+        n_in, n_out = ctypes.c_size_t(self.n_in), ctypes.c_size_t(self.n_out)
+        if self.array_mode:
+            self._set_all = functools.partial(raw_set, inst, self.in_vrs, n_in, self._in_ptr,
+                                              ctypes.c_size_t(self.n_in * self.num_nodes))
+            self._get_args = (raw_get, inst, self.out_vrs, n_out)
+            self._get_all = self.getter_into(self.out_buf)
+        else:
+            tail_in, tail_out = (n_in,) if v3 else (), (n_out,) if v3 else ()
+            self._node_calls = [(functools.partial(raw_set, inst, self.in_vrs, n_in, pin, *tail_in),
+                                 functools.partial(raw_get, inst, self.out_vrs, n_out, pout, *tail_out))
+                                for pin, pout in zip(self._in_ptrs, self._out_ptrs)]
+
+    def getter_into(self, dest: np.ndarray):
+        """Array mode: an argument-free call that gets every output into `dest`, a C-contiguous
+        float array of shape (n_out, num_nodes) that the caller keeps alive. Returns the status."""
+        if not (dest.shape == (self.n_out, self.num_nodes) and dest.dtype == np.float64
+                and dest.flags.c_contiguous):
+            raise ValueError(f"getter_into needs a C-contiguous float64 array of shape "
+                             f"{(self.n_out, self.num_nodes)}, found {dest.dtype} {dest.shape}")
+        return functools.partial(*self._get_args, dest.ctypes.data_as(POINTER(c_double)),
+                                 ctypes.c_size_t(dest.size))
 
     # -- evaluation ----------------------------------------------------------
 
@@ -532,34 +581,39 @@ class FMUInstance:
 
     def evaluate(self):
         """in_buf -> out_buf for every node."""
-        inst = self.inst
         if self.array_mode:
-            n_vals_in, n_vals_out = self.n_in * self.num_nodes, self.n_out * self.num_nodes
-            st = self._set(inst, self.in_vrs, self.n_in, self._in_ptr, n_vals_in)
+            st = self._set_all()
             if st > 1:
                 self._fail("fmi3SetFloat64", st)
             if self._dostep is not None:
                 self._step()
-            st = self._get(inst, self.out_vrs, self.n_out, self._out_ptr, n_vals_out)
+            st = self._get_all()
             if st > 1:
                 self._fail("fmi3GetFloat64", st)
         else:
-            self._evaluate_loop(inst)
-        s = self.out_buf.sum()
-        if s != s and np.isnan(self.out_buf).any():
+            self._evaluate_loop()
+        self.check_nan()
+
+    def check_nan(self):
+        """Raise FMUOutputError if out_buf holds NaN from finite inputs.
+
+        argmax stops at, and returns, the first NaN, so the element it points to is NaN exactly
+        when any is; it is the cheapest full scan numpy offers for small arrays (~0.2 us against
+        ~0.3 for a dot and ~0.6 for a sum).
+        """
+        v = self._out_flat.item(self._out_flat.argmax())
+        if v != v:
             self._nan_check()
 
-    def _evaluate_loop(self, inst):
-        set_, get, step = self._set, self._get, self._dostep
-        ni, no, ivr, ovr = self.n_in, self.n_out, self.in_vrs, self.out_vrs
-        v3 = self.version == 3
-        for pin, pout in zip(self._in_ptrs, self._out_ptrs):
-            st = set_(inst, ivr, ni, pin, ni) if v3 else set_(inst, ivr, ni, pin)
+    def _evaluate_loop(self):
+        step = self._dostep
+        for set_node, get_node in self._node_calls:
+            st = set_node()
             if st > 1:
                 self._fail("SetReal/SetFloat64", st)
             if step is not None:
                 self._step()
-            st = get(inst, ovr, no, pout, no) if v3 else get(inst, ovr, no, pout)
+            st = get_node()
             if st > 1:
                 self._fail("GetReal/GetFloat64", st)
 
@@ -594,13 +648,7 @@ class FMUInstance:
 
     def set_inputs_only(self, node: int | None = None):
         """Push in_buf (all nodes, or one node in loop mode) without reading outputs."""
-        inst = self.inst
-        if self.array_mode:
-            st = self._set(inst, self.in_vrs, self.n_in, self._in_ptr, self.n_in * self.num_nodes)
-        elif self.version == 3:
-            st = self._set(inst, self.in_vrs, self.n_in, self._in_ptrs[node], self.n_in)
-        else:
-            st = self._set(inst, self.in_vrs, self.n_in, self._in_ptrs[node])
+        st = self._set_all() if self.array_mode else self._node_calls[node][0]()
         if st > 1:
             self._fail("SetReal/SetFloat64", st)
         if self._dostep is not None:
@@ -658,6 +706,39 @@ def _parse_map(fmu_vars, mapping, path):
     return out
 
 
+class _OutputBlock:
+    """Memory for one call's outputs in the fast compute: a (n_out, nn) block, its row views (the
+    arrays handed out), the bound get into it and the bound NaN scan of it.
+
+    free_block / free_view: the reference counts of the block and of a view when only the block's
+    own structure refers to them, measured once it is in its ring (count_references).
+    """
+
+    __slots__ = ("block", "views", "get", "argmax", "item", "free_block", "free_view")
+
+    def __init__(self, block: np.ndarray, getter_into):
+        self.block = block
+        self.views = tuple(block)
+        flat = block.reshape(-1) if block.size else np.zeros(1)
+        self.argmax, self.item = flat.argmax, flat.item
+        self.get = getter_into(block) if getter_into is not None else _status_ok
+        self.free_block = self.free_view = None
+
+    def count_references(self):
+        # Measured through the same expressions the fast compute tests (attribute, then the
+        # views tuple), so the temporary references of the call are counted alike.
+        self.free_block = sys.getrefcount(self.block)
+        v = self.views
+        counts = {sys.getrefcount(v[k]) for k in range(len(v))}
+        self.free_view = counts.pop() if len(counts) == 1 else None
+        if counts:  # pragma: no cover - views made alike and counted alike never disagree
+            self.free_block = None  # then never reuse this block
+
+
+def _status_ok() -> int:
+    return 0
+
+
 class FMUComponent(om.ExplicitComponent):
     """An FMI 2.0 / 3.0 FMU evaluated at `num_nodes` nodes.
 
@@ -685,6 +766,7 @@ class FMUComponent(om.ExplicitComponent):
         self.options.declare("fd_step", types=float, default=1e-6,
                              desc="relative step of the finite differences (parameters, FMUs without derivatives)")
         self._fmu = None
+        self._fast = None
 
     # -- pickling: the FMU travels as its path and settings ----------------------
 
@@ -692,6 +774,7 @@ class FMUComponent(om.ExplicitComponent):
         state = self.__dict__.copy()
         state["_fmu"] = None
         state["_ptrs"] = None
+        state["_fast"] = None
         state["_fmu_args"] = self._fmu._args if self._fmu is not None else None
         if isinstance(state.get("_problem_meta"), dict):
             # The model weakref cannot travel; a copy is used through compute() and partials only.
@@ -767,6 +850,7 @@ class FMUComponent(om.ExplicitComponent):
     def _bind_buffers(self):
         self._identity = all(s == (1.0, 0.0) for s in self._in_scale + self._out_scale)
         self._last_set = None
+        self._fast = self._make_fast_compute()
 
     def _om_side(self, v: Variable, rename):
         name, units = rename.get(v.name, (v.name, None))
@@ -958,6 +1042,10 @@ class FMUComponent(om.ExplicitComponent):
         if self.under_complex_step:
             self._compute_complex(inputs, outputs)
             return
+        fast = self._fast
+        if fast is not None:
+            fast(inputs, outputs)
+            return
         self._load_inputs(inputs)
         f = self._fmu
         f.evaluate()
@@ -967,7 +1055,81 @@ class FMUComponent(om.ExplicitComponent):
             v = out[k] if arr else out[:, k]
             factor, offset = self._out_scale[k]
             outputs[name] = v.copy() if (factor, offset) == (1.0, 0.0) else (v + offset) * factor
-        self._last_set = f.in_buf.copy() if arr else None
+        self._last_set = _HELD if arr else None
+
+    def _make_fast_compute(self):
+        """compute() for the common case: FMI 3 arrays, no unit conversion, no parameter inputs.
+
+        The single-shooting propagation calls compute some 400 times per trajectory on small
+        batches, so the fixed cost per call is what counts. Everything the call needs is bound
+        once, and the body is generated as straight-line code for this FMU's variables (loops and
+        tuple unpacking over three names cost a tenth of the call). The same FMU calls on the same
+        values as the general path, so the same bits.
+
+        Outputs: callers keep the arrays they are given (the fast ODE evaluator reads them after
+        later calls), so each call needs memory that no output still readable uses. Rather than
+        get into out_buf, copy and cut views (a third of the call), the outputs are got straight
+        into one of a few preallocated blocks (`_OutputBlock`), whose row views are handed out.
+        A block is reused only when sys.getrefcount of the block and of each of its views is back
+        to what the ring alone holds: an output still referenced anywhere, or any view, slice or
+        memoryview made from one (they all refer to the block), keeps its block out of use. When
+        every block is held the ring grows, up to _RING_MAX blocks, and past that each call hands
+        out a fresh copy as the general path does.
+        """
+        f = self._fmu
+        if f is None or not f.array_mode or not self._identity or self._param_names:
+            return None
+        ring = [] if _REFCOUNTS_EXACT else None
+        get_all = f._get_all
+
+        def spare():
+            if ring is not None and len(ring) < _RING_MAX:
+                ring.append(_OutputBlock(np.empty((f.n_out, f.num_nodes)), f.getter_into))
+                ring[-1].count_references()
+                return ring[-1]
+            st = get_all()
+            if st > 1:
+                f._fail("fmi3GetFloat64", st)
+            f.check_nan()
+            return _OutputBlock(f.out_buf.copy(), None)
+
+        def nan_found(block):
+            f.out_buf[...] = block
+            f._nan_check()
+
+        ns = {"comp": self, "HELD": _HELD, "set_all": f._set_all, "step": f._step, "spare": spare,
+              "ring": ring if ring is not None else (), "rc": sys.getrefcount, "fail": f._fail,
+              "nan_found": nan_found}
+        n_out = len(self._out_names)
+        lines = ["def fast_compute(inputs, outputs):"]
+        for k, (row, name) in enumerate(zip(f.in_buf, self._in_names)):
+            ns[f"r{k}"] = row
+            lines.append(f"    r{k}[...] = inputs[{name!r}]")
+        lines += ["    st = set_all()",
+                  "    if st > 1:",
+                  "        fail('fmi3SetFloat64', st)"]
+        if f._dostep is not None:
+            lines.append("    step()")
+        free = " and ".join(["rc(b.block) == b.free_block"] + [f"rc(v[{k}]) == b.free_view" for k in range(n_out)])
+        lines += ["    for b in ring:",
+                  "        v = b.views",
+                  f"        if {free}:",
+                  "            break",
+                  "    else:",
+                  "        b = spare()",
+                  "        v = b.views",
+                  "    st = b.get()",
+                  "    if st > 1:",
+                  "        fail('fmi3GetFloat64', st)",
+                  "    x = b.item(b.argmax())",
+                  "    if x != x:",
+                  "        nan_found(b.block)"]
+        lines += [f"    outputs[{name!r}] = v[{k}]" for k, name in enumerate(self._out_names)]
+        lines.append("    comp._last_set = HELD")
+        exec(compile("\n".join(lines), f"<FMUComponent fast compute {f.path.name}>", "exec"), ns)
+        if ring is not None:
+            spare()  # the first block, so the first call finds it
+        return ns["fast_compute"]
 
     def _compute_complex(self, inputs, outputs):
         """Complex step through the FMU: real part evaluated, imaginary part = J . imag(inputs).
@@ -996,6 +1158,7 @@ class FMUComponent(om.ExplicitComponent):
                 tangent += dp * self._param_slope(real, i)
         self._load_inputs(real)  # leave the FMU at the real point
         f.evaluate()
+        self._last_set = _HELD if f.array_mode else None
         for k, name in enumerate(self._out_names):
             factor, offset = self._out_scale[k]
             outputs[name] = (base[k] + offset) * factor + 1j * (tangent[k] * factor)
@@ -1070,6 +1233,8 @@ class FMUComponent(om.ExplicitComponent):
             return
         if self.under_complex_step:
             inputs = {n: np.real(inputs[n]) for n in self._in_names + self._param_om}
+        if self._last_set is _HELD:
+            self._last_set = f.in_buf.copy()  # what the FMU holds, before in_buf is reloaded
         self._load_inputs(inputs)
         if not f.provides_dd:
             self._fd_partials(partials)
@@ -1139,6 +1304,7 @@ class FMUComponent(om.ExplicitComponent):
     # -- life cycle ----------------------------------------------------------------
 
     def _close_fmu(self):
+        self._fast = None
         if self._fmu is not None:
             self._fmu.close()
             self._fmu = None
