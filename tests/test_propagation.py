@@ -183,3 +183,15 @@ def test_adaptive_with_terminal_event_matches_free_fall():
     assert res2.x[0, -1] == pytest.approx(np.exp(-3.0), rel=1e-7)
     with pytest.raises(InputError, match="adaptive method"):
         propagate_adaptive(rhs, [1.0, 0.0], (0, 1), method="LSODA")
+
+
+def test_repeated_record_points_are_all_filled():
+    # a boundary listed twice (path points when steps < points) must be recorded at both positions
+    x0 = np.array([[1.0, 0.5], [0.0, 1.0]])
+    dt = np.array([1.0, 2.0])
+    _, rec = propagate_fixed(_oscillator, x0, dt, FixedStepPlan("rk4", 4, record=[0, 2, 2, 4, 4]))
+    _, ref = propagate_fixed(_oscillator, x0, dt, FixedStepPlan("rk4", 4, record=[0, 2, 4]))
+    np.testing.assert_array_equal(rec, ref[:, [0, 1, 1, 2, 2]])
+    # and the recorded end state is the oscillator's: x = x0 cos 2t + v0/2 sin 2t, to RK4 accuracy
+    t = dt
+    np.testing.assert_allclose(rec[0, 4], x0[0] * np.cos(2 * t) + 0.5 * x0[1] * np.sin(2 * t), atol=2e-2)

@@ -44,7 +44,15 @@ class FixedStepPlan:
                        else np.asarray(record, dtype=int))
         if self.record.size and (self.record.min() < 0 or self.record.max() > self.steps):
             raise InputError(f"record points must lie in 0..{self.steps}", key="record")
-        self._rec_pos = {int(j): n for n, j in enumerate(self.record)}
+        # step boundary -> its first position in record; a boundary listed again is copied there
+        # after the loop (the path points of a segment may repeat one when steps < points)
+        self._rec_pos: dict[int, int] = {}
+        self._rec_repeats: list[tuple[int, int]] = []
+        for n, j in enumerate(self.record.tolist()):
+            if j in self._rec_pos:
+                self._rec_repeats.append((n, self._rec_pos[j]))
+            else:
+                self._rec_pos[j] = n
         self.a_nz = [[(j, tab.a[i, j]) for j in range(i) if tab.a[i, j] != 0.0]
                      for i in range(tab.stages)]
         self.b_nz = [(j, tab.b[j]) for j in range(tab.stages) if tab.b[j] != 0.0]
@@ -134,4 +142,6 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
         pos = rec_pos.get(step + 1)
         if pos is not None:
             rec[:, pos] = x
+    for n, first in plan._rec_repeats:
+        rec[:, n] = rec[:, first]
     return x, rec
