@@ -765,6 +765,9 @@ class FMUComponent(om.ExplicitComponent):
                              desc="False forces colored finite differences")
         self.options.declare("fd_step", types=float, default=1e-6,
                              desc="relative step of the finite differences (parameters, FMUs without derivatives)")
+        self.options.declare("fast_path", types=bool, default=True,
+                             desc="FMI 3 arrays without unit conversion or parameter inputs: the generated "
+                                  "fast compute (False: the general path, for comparison)")
         self._fmu = None
         self._fast = None
 
@@ -1077,7 +1080,8 @@ class FMUComponent(om.ExplicitComponent):
         out a fresh copy as the general path does.
         """
         f = self._fmu
-        if f is None or not f.array_mode or not self._identity or self._param_names:
+        if f is None or not self.options["fast_path"] or not f.array_mode or not self._identity \
+                or self._param_names:
             return None
         ring = [] if _REFCOUNTS_EXACT else None
         get_all = f._get_all

@@ -1,0 +1,260 @@
+"""The generated fast compute of FMUComponent (FMI 3 arrays): the same bits as the general path
+and as fmpy's own wrappers, outputs that later calls never overwrite, reuse of its output memory,
+FMI status and NaN checks, and the partials after it."""
+from __future__ import annotations
+
+import gc
+import pickle
+import shutil
+import tempfile
+
+import numpy as np
+import openmdao.api as om
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Model
+
+from engine_oracle import engine
+from mdo import fmu as fmu_mod
+from mdo.errors import FMUError
+from mdo.fmu import FMUComponent, FMUOutputError
+
+RENAME = {"altitude": "h", "fuel_flow": "mdot"}
+OUTS = ("thrust", "mdot", "isp")
+INS = ("h", "mach", "throttle")
+
+
+def _component(path, nn, **kw):
+    comp = FMUComponent(fmu=str(path), num_nodes=nn, variables=RENAME, **kw)
+    prob = om.Problem(reports=False)
+    prob.model.add_subsystem("c", comp)
+    prob.setup()
+    prob.final_setup()
+    return prob, comp
+
+
+def _inputs(rng, nn):
+    return {"h": rng.uniform(-2e3, 40e3, nn), "mach": rng.uniform(0.2, 8.0, nn),
+            "throttle": rng.uniform(0.0, 1.0, nn)}
+
+
+def _general(comp, inputs):
+    """The same component's general compute path (the fast one switched off for one call)."""
+    fast, comp._fast = comp._fast, None
+    try:
+        out = {}
+        comp.compute(inputs, out)
+        return out
+    finally:
+        comp._fast = fast
+
+
+def _fmpy_reference(path, inputs, nn):
+    """The FMU evaluated through fmpy's own Python wrappers: a second, independent caller."""
+    d = tempfile.mkdtemp(prefix="mdo-test-")
+    md = read_model_description(str(path))
+    extract(str(path), d)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    f = FMU3Model(guid=md.guid, unzipDirectory=d, modelIdentifier=md.modelExchange.modelIdentifier)
+    try:
+        f.instantiate(logMessage=lambda *a: None)
+        f.enterConfigurationMode()
+        f.setUInt64([vr["N"]], [nn])
+        f.exitConfigurationMode()
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        f.updateDiscreteStates()
+        f.enterContinuousTimeMode()
+        f.setFloat64([vr["altitude"], vr["mach"], vr["throttle"]],
+                     list(np.concatenate([inputs["h"], inputs["mach"], inputs["throttle"]])))
+        got = np.array(f.getFloat64([vr["thrust"], vr["fuel_flow"], vr["isp"]], 3 * nn)).reshape(3, nn)
+        f.terminate()
+    finally:
+        f.freeInstance()
+        shutil.rmtree(d)
+    return dict(zip(OUTS, got))
+
+
+@pytest.mark.parametrize("interface", ["ME", "CS"])
+def test_fast_path_equals_general_path_and_fmpy_bit_for_bit(fmu3, interface):
+    rng = np.random.default_rng(7)
+    for nn in (1, 20, 100):
+        prob, comp = _component(fmu3, nn, interface=interface)
+        assert comp._fast is not None and comp._fmu.kind == interface
+        for _ in range(3):
+            ins = _inputs(rng, nn)
+            fast = {}
+            comp.compute(ins, fast)
+            slow = _general(comp, ins)
+            ref = _fmpy_reference(fmu3, ins, nn)
+            for name in OUTS:
+                assert fast[name].shape == (nn,) and fast[name].dtype == np.float64
+                assert np.array_equal(fast[name], slow[name]), (nn, name)
+                assert np.array_equal(fast[name], ref[name]), (nn, name)
+            # and the physics: the numpy oracle (independent formula)
+            for name, r in zip(OUTS, engine(ins["h"], ins["mach"], ins["throttle"])[0]):
+                np.testing.assert_allclose(fast[name], r, rtol=1e-12, atol=1e-300)
+        prob.cleanup()
+
+
+def test_fast_path_only_where_it_applies(fmu3, fmu2):
+    cases = [(fmu3, {}, True), (fmu2, {}, False),
+             (fmu3, {"variables": {"altitude": {"name": "h", "units": "km"}}}, False),
+             (fmu3, {"parameter_inputs": ["rhov_ref"]}, False), (fmu3, {"fast_path": False}, False)]
+    for path, kw, expected in cases:
+        comp = FMUComponent(fmu=str(path), num_nodes=4, **({"variables": RENAME} | kw))
+        prob = om.Problem(reports=False)
+        prob.model.add_subsystem("c", comp)
+        prob.setup()
+        assert (comp._fast is not None) == expected, kw
+        prob.cleanup()
+        assert comp._fast is None  # a closed instance is never called again
+
+
+def test_outputs_kept_by_the_caller_are_never_overwritten(fmu3):
+    """Every array handed out keeps its values through later calls: whole outputs, slices of
+    them and memoryviews, held across more calls than the component has output blocks."""
+    rng = np.random.default_rng(11)
+    nn = 20
+    prob, comp = _component(fmu3, nn)
+    kept, expected = [], []
+    for i in range(3 * fmu_mod._RING_MAX):
+        out = {}
+        comp.compute(_inputs(rng, nn), out)
+        if i % 3 == 0:
+            kept.append(out["thrust"])
+        elif i % 3 == 1:
+            kept.append(out["isp"][5:12])  # only a slice survives the call
+        else:
+            kept.append(memoryview(out["mdot"]))
+        expected.append(np.array(kept[-1], copy=True))
+        del out
+    for got, want in zip(kept, expected):
+        assert np.array_equal(np.asarray(got), want)
+    # a second pass: the same arrays still hold their values after many more calls
+    for _ in range(50):
+        comp.compute(_inputs(rng, nn), {})
+    for got, want in zip(kept, expected):
+        assert np.array_equal(np.asarray(got), want)
+    prob.cleanup()
+
+
+def test_the_previous_output_survives_the_next_call(fmu3):
+    """The fast ODE evaluator's pattern: one dict, overwritten each call, read after the next."""
+    rng = np.random.default_rng(12)
+    nn = 5
+    prob, comp = _component(fmu3, nn)
+    out = {}
+    a, b = _inputs(rng, nn), _inputs(rng, nn)
+    comp.compute(a, out)
+    first = {k: out[k] for k in OUTS}
+    comp.compute(b, out)
+    ref_a, ref_b = engine(a["h"], a["mach"], a["throttle"])[0], engine(b["h"], b["mach"], b["throttle"])[0]
+    for k, name in enumerate(OUTS):
+        assert first[name] is not out[name]
+        np.testing.assert_allclose(first[name], ref_a[k], rtol=1e-12, atol=1e-300)
+        np.testing.assert_allclose(out[name], ref_b[k], rtol=1e-12, atol=1e-300)
+    prob.cleanup()
+
+
+def test_output_memory_is_reused_when_nobody_holds_it(fmu3):
+    """A caller that keeps only the latest outputs needs two blocks, whatever the number of calls;
+    a caller that keeps everything gets fresh arrays once the ring is full."""
+    rng = np.random.default_rng(13)
+    nn = 8
+    prob, comp = _component(fmu3, nn)
+    ring = comp._fast.__globals__["ring"]
+    out = {}
+    for _ in range(200):
+        comp.compute(_inputs(rng, nn), out)
+    assert len(ring) == 2
+    held = []
+    for _ in range(3 * fmu_mod._RING_MAX):
+        o = {}
+        comp.compute(_inputs(rng, nn), o)
+        held.append(o["thrust"])
+    assert len(ring) == fmu_mod._RING_MAX
+    assert len({id(x) for x in held}) == len(held)
+    del held, o
+    gc.collect()
+    prob.cleanup()
+
+
+def test_error_status_on_the_fast_path_names_the_fmu(fmu3):
+    prob, comp = _component(fmu3, 4)
+    comp._fmu.fmu.terminate()  # the FMU now refuses inputs
+    with pytest.raises(FMUError, match=r"engine_surrogate\.fmu.*fmi3SetFloat64 returned Error.*FMU log: .*"
+                                       r"inputs cannot be set"):
+        comp.compute(_inputs(np.random.default_rng(0), 4), {})
+    prob.cleanup()
+
+
+def test_nan_scan_finds_a_nan_anywhere(fmu3):
+    """The argmax scan of the outputs: one NaN at any position of any output, next to infinities,
+    is found, and from finite inputs it is the FMU's failure."""
+    nn = 20
+    prob, comp = _component(fmu3, nn)
+    f = comp._fmu
+    f.in_buf[...] = 1.0
+    for k in range(f.n_out):
+        for j in range(nn):
+            f.out_buf[...] = 1.0
+            f.out_buf[(k + 1) % f.n_out, (j + 3) % nn] = np.inf
+            f.out_buf[k, j] = np.nan
+            with pytest.raises(FMUOutputError, match=rf"NaN outputs \{{'{f.out_vars[k].name}': \[{j}\]\}}"):
+                f.check_nan()
+    f.out_buf[...] = np.inf
+    f.out_buf[0, 0] = -np.inf
+    f.check_nan()  # infinities are not NaN
+    prob.cleanup()
+
+
+def test_nan_input_node_gives_nan_output_on_the_fast_path(fmu3):
+    nn = 6
+    prob, comp = _component(fmu3, nn)
+    ins = _inputs(np.random.default_rng(2), nn)
+    ins["mach"][3] = np.nan
+    out = {}
+    comp.compute(ins, out)
+    assert np.isnan(out["thrust"][3]) and np.isfinite(np.delete(out["thrust"], 3)).all()
+    prob.cleanup()
+
+
+def test_partials_after_fast_compute_at_another_point(fmu3):
+    """compute_partials at x after a compute at y must push x to the FMU: the Jacobian is x's."""
+    rng = np.random.default_rng(4)
+    nn = 7
+    prob, comp = _component(fmu3, nn)
+    x, y = _inputs(rng, nn), _inputs(rng, nn)
+    _, jac = engine(x["h"], x["mach"], x["throttle"])
+    for sequence in ((x,), (y,), (x, y), (y, x, y)):
+        for point in sequence:
+            comp.compute(point, {})
+        partials = {}
+        comp.compute_partials(x, partials)
+        for i, of in enumerate(OUTS):
+            for c, wrt in enumerate(INS):
+                ref = np.broadcast_to(jac[i][c], (nn,))
+                if (of, wrt) not in partials:  # not declared: the FMU says it does not depend on it
+                    assert not ref.any(), (of, wrt)
+                    continue
+                np.testing.assert_allclose(partials[of, wrt], ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max(),
+                                           err_msg=f"{of} / {wrt} after {len(sequence)} computes")
+    prob.cleanup()
+
+
+def test_fast_path_survives_pickling(fmu3):
+    rng = np.random.default_rng(9)
+    nn = 20
+    prob, comp = _component(fmu3, nn)
+    ins = _inputs(rng, nn)
+    before = {}
+    comp.compute(ins, before)
+    copy = pickle.loads(pickle.dumps(comp))
+    assert copy._fast is not None and copy._fast is not comp._fast
+    after = {}
+    copy.compute(ins, after)
+    for name in OUTS:
+        assert np.array_equal(before[name], after[name])
+    copy._close_fmu()
+    prob.cleanup()
