@@ -53,7 +53,7 @@ PHASES = {
 }
 
 
-def _phase(name, cfg, steps, npath, method, interp, strict_speed, v_f, fd_in_compute):
+def _phase(name, cfg, steps, npath, method, interp, strict_speed, v_f, fd_in_compute, speed_enforce):
     ph = Phase(SpaceplaneODE, {"mode": cfg["mode"]}, num_segments=cfg["nseg"], num_control_nodes=5,
                steps_per_segment=steps, method=method, control_interp=interp, num_path_points=npath,
                fd_in_compute=fd_in_compute)
@@ -77,7 +77,7 @@ def _phase(name, cfg, steps, npath, method, interp, strict_speed, v_f, fd_in_com
     if name == "airbreathing" and strict_speed:
         # the rocket phase's speed bounds are far from active; its segment initial states carry
         # them and the refinement checks them along the flown path
-        ph.add_path_constraint("v", lower=vb[0], upper=vb[1], ref=1e2)
+        ph.add_path_constraint("v", lower=vb[0], upper=vb[1], ref=1e2, enforce=speed_enforce)
     ph.add_validity_check("h", lower=-10e3, upper=1000e3)
     ph.add_validity_check("m", lower=1.0)
     return ph
@@ -85,12 +85,12 @@ def _phase(name, cfg, steps, npath, method, interp, strict_speed, v_f, fd_in_com
 
 def build_ascent(transcription="multiple", steps=(20, 15), num_path_points=(11, 6), method="rk4",
                  control_interp="pchip", strict_phase1_speed=True, v_f=V_F, h_f=H_F, objective_ref=1e3,
-                 fd_in_compute=False, bounds_as_constraints=True):
+                 fd_in_compute=False, bounds_as_constraints=True, speed_enforce="points"):
     """The ascent Trajectory (not yet set up)."""
     traj = Trajectory(transcription=transcription, bounds_as_constraints=bounds_as_constraints)
     for (name, cfg), st, npp in zip(PHASES.items(), steps, num_path_points):
         traj.add_phase(name, _phase(name, cfg, st, npp, method, control_interp, strict_phase1_speed, v_f,
-                                    fd_in_compute))
+                                    fd_in_compute, speed_enforce))
     traj.link_phases("airbreathing", "rocket")
     rk = traj.phases["rocket"]
     rk.add_boundary_constraint("h", loc="final", equals=h_f, ref=1e3)

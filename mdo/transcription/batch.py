@@ -131,6 +131,7 @@ class BatchEvaluator:
             XF = np.empty_like(X0)
             XP = np.empty((nseg, nx, P, n))
             UP = np.empty((nseg, nu, P, n))
+            PK = np.empty((nseg, N.npeak, P - 1, n))
             for lanes, pvals in groups:
                 if single:
                     if f"{pn}.initial_states:{spec.states[0].name}" in inp:
@@ -138,20 +139,25 @@ class BatchEvaluator:
                                           for s in spec.states], axis=0)
                     else:
                         xinit = prev_final[:, lanes]
-                    a, b, c, d = N.propagate_chain(np.ascontiguousarray(xinit), U[:, lanes], DT[lanes], pvals)
+                    a, b, c, d, pk = N.propagate_chain(np.ascontiguousarray(xinit), U[:, lanes], DT[lanes],
+                                                       pvals, peaks=True)
                 else:
                     x0 = np.stack([inp[f"{pn}.design.states:{s.name}"][lanes] for s in spec.states],
                                   axis=0)  # (nx, m, nseg)
                     m = len(lanes)
-                    xf, xp, up = N.propagate(
+                    xf, xp, up, pk = N.propagate(
                         np.ascontiguousarray(x0.transpose(0, 2, 1).reshape(nx, nseg * m)),
                         U[:, lanes].transpose(0, 2, 1, 3).reshape(nu, nseg * m, nc),
-                        DT[lanes].T.reshape(nseg * m), _tile_dynamic(spec, pvals, nseg))
+                        DT[lanes].T.reshape(nseg * m), _tile_dynamic(spec, pvals, nseg), peaks=True)
                     a = x0.transpose(2, 0, 1)
                     b = xf.reshape(nx, nseg, m).transpose(1, 0, 2)
                     c = xp.reshape(nx, P, nseg, m).transpose(2, 0, 1, 3)
                     d = up.reshape(nu, P, nseg, m).transpose(2, 0, 1, 3)
+                    if N.npeak:
+                        pk = pk.reshape(N.npeak, P - 1, nseg, m).transpose(2, 0, 1, 3)
                 X0[:, :, lanes], XF[:, :, lanes], XP[..., lanes], UP[..., lanes] = a, b, c, d
+                if N.npeak:
+                    PK[..., lanes] = pk
             prev_final = XF[-1]
             for i, s in enumerate(spec.states):
                 out[f"{pn}.propagate.x_final:{s.name}"] = XF[:, i].T
@@ -165,6 +171,8 @@ class BatchEvaluator:
                 out[f"{pn}.design.controls:{c.name}"] = Uc.reshape(n, -1)
                 if nseg > 1:
                     out[f"{pn}.continuity.control_jumps:{c.name}"] = Uc[:, 1:, 0] - Uc[:, :-1, -1]
+            for k, pk in enumerate(N.peaks):
+                out[f"{pn}.propagate.{pk.output}"] = PK[:, k].transpose(2, 0, 1).reshape(n, -1)
             out[f"{pn}.design.t_duration"] = DT
             start = np.concatenate([np.zeros((n, 1)), np.cumsum(DT, axis=1)[:, :-1]], axis=1)
             out[f"{pn}.propagate.path:time"] = (start[:, :, None] + N.path_tau[None, None, :]

@@ -49,6 +49,9 @@ class PropagationComp(om.ExplicitComponent):
         for c in spec.controls:
             self.add_input(f"controls:{c.name}", val=c.val, shape=(nseg, nc), units=c.units)
             self.add_output(f"path:controls:{c.name}", shape=(nseg * P,), units=c.units)
+        for pk in N.peaks:
+            # smooth max/min over each interval between path points (peaks.py)
+            self.add_output(pk.output, shape=(nseg * (P - 1),), units=pk.units)
         self.add_input("t_duration", val=1.0, shape=(nseg,), units="s")
         for p in spec.params:
             self.add_input(f"parameters:{p.name}", val=p.val, shape=p.shape, units=p.units)
@@ -69,6 +72,9 @@ class PropagationComp(om.ExplicitComponent):
             base = 2 * nx * nseg + nx * nseg * P
             for j, c in enumerate(spec.controls):
                 outs[f"path:controls:{c.name}"] = (base + j * nseg * P + np.arange(nseg * P), False)
+            base += nu * nseg * P
+            for k, pk in enumerate(N.peaks):
+                outs[pk.output] = (base + k * nseg * (P - 1) + np.arange(nseg * (P - 1)), True)
             for i, s in enumerate(spec.states):
                 ins[f"initial_states:{s.name}"] = (np.array([i]), True)
             for j, c in enumerate(spec.controls):
@@ -80,6 +86,9 @@ class PropagationComp(om.ExplicitComponent):
                 outs[f"path:states:{s.name}"] = (nx + i * P + np.arange(P), True)
             for j, c in enumerate(spec.controls):
                 outs[f"path:controls:{c.name}"] = (nx + nx * P + j * P + np.arange(P), False)
+            base = nx + nx * P + nu * P
+            for k, pk in enumerate(N.peaks):
+                outs[pk.output] = (base + k * (P - 1) + np.arange(P - 1), True)
             for i, s in enumerate(spec.states):
                 ins[f"states:{s.name}"] = (np.array([i]), True)
             for j, c in enumerate(spec.controls):

@@ -14,6 +14,7 @@ from mdo.errors import InputError
 from mdo.propagation.fast_ode import FastODECache
 from mdo.propagation.rk import FixedStepPlan, propagate_fixed
 from mdo.transcription.controls import Interpolant, cgl_nodes
+from mdo.transcription.peaks import DenseGrid, peak, peak_jacobian, peak_specs, sample_slopes
 from mdo.transcription.spec import PhaseSpec
 
 _log = logging.getLogger(__name__)
@@ -66,20 +67,33 @@ class PhaseNumerics:
             raise InputError(f"num_segments must be a positive integer, got {spec.num_segments!r}",
                              key="num_segments")
         self.path_steps = np.arange(npp) * (steps // (npp - 1))
-        self.plan = FixedStepPlan(spec.method, steps, record=self.path_steps)
+        # path constraints enforced over intervals need the state at every step end (peaks.py)
+        self.dense = None
+        if any(pc.enforce == "intervals" for pc in spec.path_constraints):
+            m = spec.dense_samples_per_step
+            if int(m) != m or m < 1:
+                raise InputError(f"dense_samples_per_step must be a positive integer, got {m!r}",
+                                 key="dense_samples_per_step")
+            self.dense = DenseGrid(steps, m, self.path_steps)
+        self.plan = FixedStepPlan(spec.method, steps,
+                                  record=self.path_steps if self.dense is None else None)
         self.path_tau = self.path_steps / steps
         self.nodes = cgl_nodes(spec.num_control_nodes)
         self.stage_interp = Interpolant(self.nodes, self.plan.tau, spec.control_interp)
         self.path_interp = Interpolant(self.nodes, self.path_tau, spec.control_interp)
-        # stage and path times in one evaluation: the controls are interpolated once per propagation
-        self.both_interp = Interpolant(self.nodes, np.concatenate([self.plan.tau, self.path_tau]),
-                                       spec.control_interp)
+        # stage, path (and dense) times in one evaluation: the controls are interpolated once per
+        # propagation
+        taus = [self.plan.tau, self.path_tau] + ([] if self.dense is None else [self.dense.tau])
+        self._tau_split = np.cumsum([t.size for t in taus])[:-1]
+        self.both_interp = Interpolant(self.nodes, np.concatenate(taus), spec.control_interp)
         self.nx = len(spec.states)
         self.nu = len(spec.controls)
         self.nc = spec.num_control_nodes
         self.nseg = spec.num_segments
         self.npath = npp
         self._validate()
+        self.peaks = peak_specs(spec, self.cache.get(2).output_meta) if self.dense is not None else []
+        self.npeak = len(self.peaks)
         self._rhs_cache = {}
 
     # ------------------------------------------------------------ set-up
@@ -168,7 +182,8 @@ class PhaseNumerics:
 
     # ------------------------------------------------------------ propagate
     def controls_at_times(self, U):
-        """U (nu, B, ..., nc) -> (at the stage times (m, ..., nu, B), at the path points (P, ..., nu, B)).
+        """U (nu, B, ..., nc) -> (at the stage times (m, ..., nu, B), at the path points (P, ..., nu, B)
+        [, at the dense points (F, ..., nu, B) when a path constraint is enforced over intervals]).
 
         One slope pass and one Hermite evaluation for every segment given, with the
         lane axis last so each evaluation time is one contiguous block.
@@ -177,11 +192,20 @@ class PhaseNumerics:
         order = (U.ndim - 1,) + tuple(range(2, U.ndim - 1)) + (0, 1)
         ut = np.ascontiguousarray(U.transpose(order))  # (nc, ..., nu, B)
         both = self.both_interp.evaluate_nodes_first(ut, None if d is None else d.transpose(order))
-        m = self.plan.tau.size
-        return both[:m], both[m:]
+        return tuple(np.split(both, self._tau_split))
 
-    def propagate(self, x0, U, dt, pvals):
-        """x0 (nx, B), U (nu, B, nc), dt (B,) -> xf (nx, B), xpath (nx, P, B), upath (nu, P, B)."""
+    def propagate(self, x0, U, dt, pvals, peaks=False):
+        """x0 (nx, B), U (nu, B, nc), dt (B,) -> xf (nx, B), xpath (nx, P, B), upath (nu, P, B)
+        [, with peaks=True the interval peaks (npeak, P - 1, B) of self.peaks]."""
+        xf, xp, up, q = self._propagate_samples(x0, U, dt, pvals, samples=peaks)
+        if not peaks:
+            return xf, xp, up
+        if q is None:
+            return xf, xp, up, np.empty((0, self.npath - 1, x0.shape[1]))
+        return xf, xp, up, self._lane_peaks(q)
+
+    def _propagate_samples(self, x0, U, dt, pvals, samples=True):
+        """propagate() with the peaks' raw knot data (list per peak of (2, K, B); None without peaks)."""
         nb = x0.shape[1]
         ev, rhs = self._rhs(nb)
         self.set_params(ev, pvals, nb)
@@ -189,64 +213,191 @@ class PhaseNumerics:
         if self.nu:
             with np.errstate(all="ignore"):
                 controls = self.controls_at_times(U)
-        return self._advance(rhs, x0, dt, controls)
+        return self._advance(rhs, x0, dt, controls, pvals if (samples and self.npeak) else None)
 
-    def _advance(self, rhs, x0, dt, controls):
+    def _raw_base(self, single):
+        nx, nu, P, nseg = self.nx, self.nu, self.npath, self.nseg
+        return 2 * nx * nseg + (nx + nu) * nseg * P if single else nx + (nx + nu) * P
+
+    def _raw_sizes(self):
+        """Per peak, the knots K of its interpolant: its lane block holds V (K) and S (K)."""
+        return [self.dense.knots(pk.on_steps) for pk in self.peaks]
+
+    def _raw_blocks(self, Y, single, extra=()):
+        """Per peak: (V, S) views of lane outputs Y (L, ny_raw, *extra) as (L, [nseg,] K, *extra)."""
+        off = self._raw_base(single)
+        L = Y.shape[0]
+        out = []
+        for K in self._raw_sizes():
+            n = 2 * K * (self.nseg if single else 1)
+            blk = Y[:, off:off + n].reshape((L,) + ((self.nseg,) if single else ()) + (2, K) + tuple(extra))
+            ax = -2 - len(extra)  # the (V, S) axis
+            out.append((np.take(blk, 0, axis=ax), np.take(blk, 1, axis=ax)))
+            off += n
+        return out
+
+    def reduce_lanes(self, Y, single=False):
+        """Lane outputs with the peaks' raw knot data (L, ny_raw) -> with the interval peaks (L, ny)."""
+        if not self.npeak:
+            return Y
+        parts = [Y[:, :self._raw_base(single)]]
+        for pk, (V, S) in zip(self.peaks, self._raw_blocks(Y, single)):
+            parts.append(peak(V, S, self.dense.windows(pk.on_steps), pk.kind)[0].reshape(Y.shape[0], -1))
+        return np.concatenate(parts, axis=1)
+
+    def reduce_jacobian(self, Y, J, single=False):
+        """Y (L, ny_raw), J = dY/dz (L, ny_raw, nz) -> d(reduce_lanes(Y))/dz (L, ny, nz)."""
+        if not self.npeak:
+            return J
+        L, nz = Y.shape[0], J.shape[-1]
+        parts = [J[:, :self._raw_base(single)]]
+        for pk, (V, S), (dV, dS) in zip(self.peaks, self._raw_blocks(Y, single),
+                                        self._raw_blocks(J, single, (nz,))):
+            d = peak_jacobian(V, S, dV, dS, self.dense.windows(pk.on_steps), pk.kind)
+            parts.append(d.reshape(L, -1, nz))
+        return np.concatenate(parts, axis=1)
+
+    def _lane_peaks(self, q):
+        """Raw knot data q (list per peak of (2, K, B)) -> peaks (npeak, P - 1, B)."""
+        out = np.empty((self.npeak, self.npath - 1, q[0].shape[-1] if q else 0))
+        for k, (pk, a) in enumerate(zip(self.peaks, q)):
+            out[k] = peak(a[0].T, a[1].T, self.dense.windows(pk.on_steps), pk.kind)[0].T
+        return out
+
+    def _advance(self, rhs, x0, dt, controls, pvals=None):
         """One segment for every lane; the parameters are already in the ODE evaluator.
 
-        controls: (at the stage times (m, nu, B), at the path points (P, nu, B)), or None.
+        controls: (at the stage times (m, nu, B), at the path points (P, nu, B)[, dense]), or None.
+        Returns xf, xpath, upath and the interval peaks (None unless pvals is given).
         """
         # a candidate with non-finite inputs is flagged by the caller, not warned about here
         with np.errstate(all="ignore"):
+            nb = x0.shape[1]
             if self.nu:
-                ust, up = controls
+                ust, up = controls[0], controls[1]
                 ust = np.ascontiguousarray(ust)
                 upath = up.transpose(1, 0, 2)  # (nu, P, B)
             else:
-                ust, upath = None, np.zeros((0, self.npath, x0.shape[1]))
-            xf, xpath = propagate_fixed(rhs, x0, dt, self.plan, ust)
-        return xf, xpath, upath
+                ust, upath = None, np.zeros((0, self.npath, nb))
+            xf, rec = propagate_fixed(rhs, x0, dt, self.plan, ust)
+            if self.dense is None:
+                return xf, rec, upath, None
+            xpath = rec[:, self.path_steps]
+            q = None
+            if pvals is not None and self.npeak:
+                ud = controls[2] if self.nu else np.zeros((self.dense.size, 0, nb))
+                q = self._dense_samples(rec, ud, dt, pvals)
+        return xf, xpath, upath, q
 
-    def propagate_chain(self, xinit, U, DT, pvals):
+    def _tiled_params(self, pvals, nb, npts):
+        """Parameters for npts points of nb lanes laid out point-major: per-lane values repeat."""
+        out = {}
+        for p in self.spec.params:
+            v = np.asarray(pvals[p.name], dtype=float)
+            out[p.name] = np.tile(v.ravel(), npts) if (p.dynamic and v.size == nb and nb > 1) else v
+        return out
+
+    def _dense_samples(self, rec, ud, dt, pvals):
+        """The peaks' knot data from the states at every step end rec (nx, steps + 1, B) and the
+        controls at the dense points ud (F, nu, B): per peak (2, K, B), values V and slopes S per
+        knot spacing (see peaks.py)."""
+        D = self.dense
+        nx, ns, nb = rec.shape
+        width = ns * nb
+        ev, rhs = self._rhs(width)
+        self.set_params(ev, self._tiled_params(pvals, nb, ns), width)
+        us = np.ascontiguousarray(ud[D.step_points].transpose(1, 0, 2).reshape(self.nu, width))
+        t = (np.arange(ns)[:, None] / (ns - 1) * dt[None, :]).ravel()
+        out = np.empty((nx, width))
+        rates = rhs(np.ascontiguousarray(rec.reshape(nx, width)), us if self.nu else None, t, out)
+        rates = rates.reshape(nx, ns, nb)
+        h = np.asarray(dt, dtype=float) / D.steps
+        xd = outputs = None
+        if any(not pk.on_steps for pk in self.peaks):
+            xd = D.states(rec, rates, dt)  # (nx, F, B)
+        names = [pk.source[1] for pk in self.peaks if pk.source[0] == "output"]
+        if names:
+            nn = D.size * nb
+            ev = self.cache.get(nn)
+            for i, s in enumerate(self.spec.states):
+                if s.in_ode:
+                    ev.set_input(s.name, xd[i].reshape(nn))
+            for j, c in enumerate(self.spec.controls):
+                ev.set_input(c.name, np.ascontiguousarray(ud[:, j]).reshape(nn))
+            self.set_params(ev, self._tiled_params(pvals, nb, D.size), nn)
+            ev.evaluate()
+            outputs = {n: np.asarray(ev.output(n)).reshape(D.size, nb) for n in names}
+        res = []
+        for pk in self.peaks:
+            kind, ref = pk.source
+            if kind == "state":
+                res.append(np.stack([rec[ref], rates[ref] * h]))
+                continue
+            v = ud[:, ref] if kind == "control" else outputs[ref]
+            res.append(np.stack([v, sample_slopes(v, 0)]))
+        return res
+
+    def propagate_chain(self, xinit, U, DT, pvals, peaks=False):
         """Single shooting through the phase's segments.
 
         xinit (nx, B); U (nu, B, nseg, nc); DT (B, nseg).
-        Returns X0, XF (nseg, nx, B); XP (nseg, nx, P, B); UP (nseg, nu, P, B).
+        Returns X0, XF (nseg, nx, B); XP (nseg, nx, P, B); UP (nseg, nu, P, B)
+        [, with peaks=True PK (nseg, npeak, P - 1, B)].
         """
+        X0, XF, XP, UP, Q = self._chain(xinit, U, DT, pvals, peaks and self.npeak > 0)
+        if not peaks:
+            return X0, XF, XP, UP
+        PK = np.empty((self.nseg, self.npeak, self.npath - 1, xinit.shape[1]))
+        if Q is not None:
+            for i in range(self.nseg):
+                PK[i] = self._lane_peaks([q[i] for q in Q])
+        return X0, XF, XP, UP, PK
+
+    def _chain(self, xinit, U, DT, pvals, samples):
+        """propagate_chain's work; with samples, also the peaks' knot data Q (per peak (nseg, 2, K, B))."""
         nb = xinit.shape[1]
         ev, rhs = self._rhs(nb)
-        self.set_params(ev, pvals, nb)  # the same for every segment of the chain
+        # the same for every segment of the chain; the dense samples' evaluators have other widths
+        self.set_params(ev, pvals, nb)
         X0 = np.empty((self.nseg, self.nx, nb))
         XF = np.empty_like(X0)
         XP = np.empty((self.nseg, self.nx, self.npath, nb))
         UP = np.empty((self.nseg, self.nu, self.npath, nb))
+        Q = [np.empty((self.nseg, 2, K, nb)) for K in self._raw_sizes()] if samples else None
+        ctl = None
         if self.nu:
             with np.errstate(all="ignore"):
-                ust, upath = self.controls_at_times(U)  # (m, nseg, nu, B), (P, nseg, nu, B)
+                ctl = self.controls_at_times(U)  # each (n_eval, nseg, nu, B)
         x = xinit
         for i in range(self.nseg):
             X0[i] = x
-            ctrl = (ust[:, i], upath[:, i]) if self.nu else None
-            XF[i], XP[i], UP[i] = self._advance(rhs, x, DT[:, i], ctrl)
+            c = tuple(a[:, i] for a in ctl) if self.nu else None
+            XF[i], XP[i], UP[i], q = self._advance(rhs, x, DT[:, i], c, pvals if samples else None)
+            if samples:
+                for a, b in zip(Q, q):
+                    a[i] = b
             x = XF[i]
-        return X0, XF, XP, UP
+        return X0, XF, XP, UP, Q
 
     # ------------------------------------------------------------ multiple shooting
     def ms_layout(self):
         """Per-segment input vector z = [x0, U (u-major, node), dt]; output y = [xf, xpath, upath]."""
         nx, nu, nc, P = self.nx, self.nu, self.nc, self.npath
-        return nx + nu * nc + 1, nx + nx * P + nu * P
+        return nx + nu * nc + 1, nx + nx * P + nu * P + self.npeak * (P - 1)  # with the peaks reduced
 
-    def ms_eval_lanes(self, Z, pvals):
-        """Z (B, nz) per-lane segment inputs -> Y (B, ny)."""
+    def ms_eval_lanes(self, Z, pvals, raw=False):
+        """Z (B, nz) per-lane segment inputs -> Y (B, ny); raw=True keeps the dense samples of the
+        interval peaks in place of the peaks (reduce_lanes turns them into the peaks)."""
         nx, nu, nc = self.nx, self.nu, self.nc
         nb = Z.shape[0]
         x0 = np.ascontiguousarray(Z[:, :nx].T)
         U = Z[:, nx:nx + nu * nc].reshape(nb, nu, nc).transpose(1, 0, 2)
         dt = Z[:, -1].copy()
-        xf, xp, up = self.propagate(x0, U, dt, pvals)
-        return np.concatenate([xf.T, xp.transpose(2, 0, 1).reshape(nb, -1),
-                               up.transpose(2, 0, 1).reshape(nb, -1)], axis=1)
+        xf, xp, up, q = self._propagate_samples(x0, U, dt, pvals)
+        parts = [xf.T, xp.transpose(2, 0, 1).reshape(nb, -1), up.transpose(2, 0, 1).reshape(nb, -1)]
+        parts += [a.transpose(2, 0, 1).reshape(nb, -1) for a in (q or [])]  # (B, 2, K) per peak
+        Y = np.concatenate(parts, axis=1)
+        return Y if raw else self.reduce_lanes(Y)
 
     def ms_z(self, X0, U, DT):
         """X0 (nseg, nx), U (nseg, nu, nc), DT (nseg,) -> z (nseg, nz)."""
@@ -272,11 +423,13 @@ class PhaseNumerics:
         pert = np.stack([eye, -eye], axis=1)[None] * h[:, :, None, None]  # (nseg, nz, 2, nz)
         Zp = (z[:, None, None, :] + pert).reshape(-1, nz)
         Zall = np.concatenate([z, Zp], axis=0)
-        Y = self.ms_eval_lanes(Zall, pvals)
+        Y = self.ms_eval_lanes(Zall, pvals, raw=True)
         y0 = Y[:nseg]
         Yp = Y[nseg:].reshape(nseg, nz, 2, -1)
         J = ((Yp[:, :, 0] - Yp[:, :, 1]) / (2.0 * h[:, :, None])).transpose(0, 2, 1)
-        return y0, J, self._param_jacobian(lambda pv: self.ms_eval_lanes(z, pv), pvals, param_derivs)
+        Jp = self._param_jacobian(lambda pv: self.ms_eval_lanes(z, pv, raw=True), pvals, param_derivs)
+        Jp = {k: self.reduce_jacobian(y0, v) for k, v in Jp.items()}
+        return self.reduce_lanes(y0), self.reduce_jacobian(y0, J), Jp
 
     def _param_jacobian(self, evaluate, pvals, param_derivs):
         """Central differences w.r.t. each named parameter, one element at a time.
@@ -303,21 +456,23 @@ class PhaseNumerics:
     def ss_layout(self):
         nx, nu, nc, nseg, P = self.nx, self.nu, self.nc, self.nseg, self.npath
         nz = nx + nu * nseg * nc + nseg
-        ny = 2 * nx * nseg + nx * nseg * P + nu * nseg * P
+        ny = 2 * nx * nseg + nx * nseg * P + nu * nseg * P + self.npeak * nseg * (P - 1)
         return nz, ny
 
-    def ss_eval_lanes(self, Z, pvals):
-        """Z (B, nz) = [xinit, U (u, seg, node), DT] -> Y (B, ny) = [X0, XF, XP, UP] (var, seg, ...)."""
+    def ss_eval_lanes(self, Z, pvals, raw=False):
+        """Z (B, nz) = [xinit, U (u, seg, node), DT] -> Y (B, ny) = [X0, XF, XP, UP, PK] (var, seg, ...);
+        raw as in ms_eval_lanes."""
         nx, nu, nc, nseg = self.nx, self.nu, self.nc, self.nseg
         nb = Z.shape[0]
         xinit = np.ascontiguousarray(Z[:, :nx].T)
         U = Z[:, nx:nx + nu * nseg * nc].reshape(nb, nu, nseg, nc).transpose(1, 0, 2, 3)
         DT = Z[:, nx + nu * nseg * nc:]
-        X0, XF, XP, UP = self.propagate_chain(xinit, U, DT, pvals)
-        return np.concatenate([X0.transpose(2, 1, 0).reshape(nb, -1),
-                               XF.transpose(2, 1, 0).reshape(nb, -1),
-                               XP.transpose(3, 1, 0, 2).reshape(nb, -1),
-                               UP.transpose(3, 1, 0, 2).reshape(nb, -1)], axis=1)
+        X0, XF, XP, UP, Q = self._chain(xinit, U, DT, pvals, self.npeak > 0)
+        parts = [X0.transpose(2, 1, 0).reshape(nb, -1), XF.transpose(2, 1, 0).reshape(nb, -1),
+                 XP.transpose(3, 1, 0, 2).reshape(nb, -1), UP.transpose(3, 1, 0, 2).reshape(nb, -1)]
+        parts += [a.transpose(3, 0, 1, 2).reshape(nb, -1) for a in (Q or [])]  # (B, seg, 2, K) per peak
+        Y = np.concatenate(parts, axis=1)
+        return Y if raw else self.reduce_lanes(Y, single=True)
 
     def ss_scale(self):
         sc = [s.ref for s in self.spec.states]
@@ -331,11 +486,13 @@ class PhaseNumerics:
         h = fd_steps(self.spec.fd_step, z, self.ss_scale())
         eye = np.eye(nz) * h[:, None]
         Zall = np.concatenate([z[None, :], z[None, :] + eye, z[None, :] - eye], axis=0)
-        Y = self.ss_eval_lanes(Zall, pvals)
-        y0 = Y[0]
+        Y = self.ss_eval_lanes(Zall, pvals, raw=True)
+        y0 = Y[:1]
         J = ((Y[1:nz + 1] - Y[nz + 1:]) / (2.0 * h[:, None])).T
-        return y0, J, self._param_jacobian(lambda pv: self.ss_eval_lanes(z[None, :], pv)[0], pvals,
-                                           param_derivs)
+        Jp = self._param_jacobian(lambda pv: self.ss_eval_lanes(z[None, :], pv, raw=True)[0], pvals,
+                                  param_derivs)
+        Jp = {k: self.reduce_jacobian(y0, v[None], single=True)[0] for k, v in Jp.items()}
+        return self.reduce_lanes(y0, single=True)[0], self.reduce_jacobian(y0, J[None], single=True)[0], Jp
 
     # ------------------------------------------------------------ path ODE
     def path_outputs(self, XP, UP, pvals, names):

@@ -20,11 +20,12 @@ from mdo.transcription.spec import (BoundaryConstraint, ControlSpec, ParamSpec, 
 
 class Phase(om.Group):
     """fd_step: the propagation's central-difference step as a fraction of each variable's ref
-    (state, control and duration refs; numerics.fd_steps)."""
+    (state, control and duration refs; numerics.fd_steps). dense_samples_per_step: samples per
+    RK step of the dense output on which path constraints with enforce='intervals' are taken."""
 
     def __init__(self, ode_class, ode_options=None, num_segments=4, num_control_nodes=3,
                  steps_per_segment=10, method="bs3", control_interp="pchip", num_path_points=None,
-                 fd_step=1e-5, fd_in_compute=False, **kwargs):
+                 fd_step=1e-5, fd_in_compute=False, dense_samples_per_step=4, **kwargs):
         super().__init__(**kwargs)
         self.fd_in_compute = fd_in_compute
         if int(num_control_nodes) != num_control_nodes or num_control_nodes < 2:
@@ -36,7 +37,7 @@ class Phase(om.Group):
                               num_segments=num_segments, num_control_nodes=num_control_nodes,
                               steps_per_segment=steps_per_segment, method=method,
                               control_interp=control_interp, num_path_points=num_path_points,
-                              fd_step=fd_step)
+                              fd_step=fd_step, dense_samples_per_step=dense_samples_per_step)
         self.mode = "multiple"  # the Trajectory sets this before setup
         self.is_first = True
         self.bounds_as_constraints = False  # the Trajectory sets this before setup
@@ -84,8 +85,17 @@ class Phase(om.Group):
         self.spec.params.append(p)
         self._numerics = None
 
-    def add_path_constraint(self, name, lower=None, upper=None, ref=1.0):
-        self.spec.path_constraints.append(PathConstraint(name, lower, upper, ref))
+    def add_path_constraint(self, name, lower=None, upper=None, ref=1.0, enforce="points"):
+        """lower <= name <= upper along the phase (name: a state, control or ODE output).
+
+        enforce='points' constrains the value at each path point. enforce='intervals'
+        constrains, for each interval between consecutive path points, the maximum (for an
+        upper bound) or minimum (lower bound) over the whole interval of a C1 dense output of
+        the value (peaks.py), so that the bound holds between the path points too: one
+        constraint per interval instead of one per point.
+        """
+        self.spec.path_constraints.append(PathConstraint(name, lower, upper, ref, enforce))
+        self._numerics = None
 
     def add_boundary_constraint(self, name, loc="final", lower=None, upper=None, equals=None, ref=1.0):
         self.spec.boundary_constraints.append(BoundaryConstraint(name, loc, lower, upper, equals, ref))
@@ -239,6 +249,14 @@ class Phase(om.Group):
                 s.fix_final = False  # converted once
         npts = nseg * spec.num_path_points
         for pc in spec.path_constraints:
+            if pc.enforce == "intervals":
+                for kind, bound in (("max", pc.upper), ("min", pc.lower)):
+                    if bound is not None:
+                        self.add_constraint(f"propagate.path_{kind}:{pc.name}", ref=pc.ref,
+                                            upper=bound if kind == "max" else None,
+                                            lower=bound if kind == "min" else None,
+                                            alias=f"{self.pathname}.path_{kind}:{pc.name}")
+                continue
             src, _ = self.source_of(pc.name)
             # OpenMDAO forbids two constraints on the same entry: a boundary
             # constraint on the same output takes the end point.

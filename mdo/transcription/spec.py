@@ -62,18 +62,35 @@ class ParamSpec:
     shape: tuple = (1,)
 
 
+ENFORCE = ("points", "intervals")
+
+
 @dataclass
 class PathConstraint:
+    """A bound on a state, control or ODE output along a phase.
+
+    enforce='points': one constraint at each path point (num_path_points per segment).
+    enforce='intervals': one constraint per interval between consecutive path points on the
+    maximum (upper bound) or minimum (lower bound) over the interval, end points included, of
+    a C1 dense-output interpolant of the value (see peaks.py).
+    """
     name: str  # state, control, or promoted ODE output
     lower: float | None = None
     upper: float | None = None
     ref: float = 1.0
+    enforce: str = "points"
 
     def __post_init__(self):
         _check_bounds("path constraint", self.name, self.lower, self.upper)
         if self.lower is None and self.upper is None:
             raise InputError(f"path constraint {self.name!r} needs a lower or an upper bound",
                              key=f"path_constraints.{self.name}")
+        if self.enforce not in ENFORCE:
+            raise InputError(f"path constraint {self.name!r}: enforce must be one of {ENFORCE}, "
+                             f"got {self.enforce!r}", key=f"path_constraints.{self.name}.enforce")
+        if self.ref <= 0:
+            raise InputError(f"path constraint {self.name!r}: ref must be positive, got {self.ref}",
+                             key=f"path_constraints.{self.name}.ref")
 
 
 @dataclass
@@ -109,6 +126,7 @@ class PhaseSpec:
     duration_upper: float | None = None
     duration_ref: float = 1.0
     fd_step: float = 1e-6
+    dense_samples_per_step: int = 4
     states: list[StateSpec] = field(default_factory=list)
     controls: list[ControlSpec] = field(default_factory=list)
     params: list[ParamSpec] = field(default_factory=list)
