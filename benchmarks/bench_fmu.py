@@ -1,5 +1,6 @@
 """Cost of one `compute` (and `compute_partials`) of the engine surrogate: FMI 3 arrays vs FMI 2
-loop vs numpy.
+loop vs numpy. FMI 3 takes FMUComponent's generated fast compute; "FMI 3 general" is the same FMU
+through the general compute path (fast_path=False), for comparison.
 
 Each component is set up in its own Problem, then `compute` is called directly on plain
 dicts of numpy arrays, as the platform's fast ODE evaluator does. The figure is the best
@@ -28,7 +29,12 @@ REPEATS = 7
 
 
 def _component(kind: str, nn: int):
-    comp = NumpyEngine(nn) if kind == "numpy" else AirbreathingEngine(nn, fmi_version=kind)
+    if kind == "numpy":
+        comp = NumpyEngine(nn)
+    elif kind == "3.0-general":
+        comp = AirbreathingEngine(nn, fmi_version="3.0", fast_path=False)
+    else:
+        comp = AirbreathingEngine(nn, fmi_version=kind)
     prob = om.Problem(reports=False)
     prob.model.add_subsystem("engine", comp)
     prob.setup(check=False)
@@ -50,7 +56,7 @@ def main() -> dict:
                   "throttle": rng.uniform(0.8, 1.0, nn)}
         row = {}
         ref = None
-        for kind, key in (("3.0", "fmu3"), ("2.0", "fmu2"), ("numpy", "numpy")):
+        for kind, key in (("3.0", "fmu3"), ("3.0-general", "fmu3_general"), ("2.0", "fmu2"), ("numpy", "numpy")):
             prob, comp = _component(kind, nn)
             outputs: dict = {}
             comp.compute(inputs, outputs)
@@ -70,13 +76,14 @@ def main() -> dict:
             results[f"{key}_compute_and_partials_us_n{nn}"] = round(us, 3)
             prob.cleanup()
         rows.append((nn, row))
-    print(f"{'N':>6} {'FMI 3 arrays':>14} {'FMI 2 loop':>12} {'numpy':>10}   (us per compute)")
+    head = f"{'N':>6} {'FMI 3 arrays':>14} {'FMI 3 general':>14} {'FMI 2 loop':>12} {'numpy':>10}"
+    print(head + "   (us per compute)")
     for nn, row in rows:
-        print(f"{nn:>6} {row['fmu3']:>14.2f} {row['fmu2']:>12.2f} {row['numpy']:>10.2f}")
-    print(f"{'N':>6} {'FMI 3 arrays':>14} {'FMI 2 loop':>12} {'numpy':>10}   (us per compute + compute_partials: "
-          "directional derivatives vs analytic numpy)")
+        print(f"{nn:>6} {row['fmu3']:>14.2f} {row['fmu3_general']:>14.2f} {row['fmu2']:>12.2f} {row['numpy']:>10.2f}")
+    print(head + "   (us per compute + compute_partials: directional derivatives vs analytic numpy)")
     for nn, row in rows:
-        print(f"{nn:>6} {row['fmu3_partials']:>14.2f} {row['fmu2_partials']:>12.2f} {row['numpy_partials']:>10.2f}")
+        print(f"{nn:>6} {row['fmu3_partials']:>14.2f} {row['fmu3_general_partials']:>14.2f} "
+              f"{row['fmu2_partials']:>12.2f} {row['numpy_partials']:>10.2f}")
     ratio = results["fmu3_compute_us_n100"] / results["numpy_compute_us_n100"]
     results["fmu3_over_numpy_n100"] = round(ratio, 3)
     print(f"FMI 3 / numpy at N=100: {ratio:.2f} (required <= 2)")

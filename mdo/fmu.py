@@ -1106,15 +1106,23 @@ class FMUComponent(om.ExplicitComponent):
               "nan_found": nan_found}
         n_out = len(self._out_names)
         lines = ["def fast_compute(inputs, outputs):"]
-        for k, (row, name) in enumerate(zip(f.in_buf, self._in_names)):
-            ns[f"r{k}"] = row
-            lines.append(f"    r{k}[...] = inputs[{name!r}]")
+        # Inputs: a memoryview slice assignment copies a float64 array of the row's shape at half
+        # the cost of ndarray assignment; it refuses anything else (another dtype or byte order,
+        # a shape to broadcast, a scalar), and then numpy assigns every row, converting as ever.
+        if self._in_names:
+            lines.append("    try:")
+            for k, (row, name) in enumerate(zip(f.in_buf, self._in_names)):
+                ns[f"r{k}"], ns[f"m{k}"] = row, memoryview(row)
+                lines.append(f"        m{k}[:] = inputs[{name!r}]")
+            lines += ["    except (TypeError, ValueError, NotImplementedError):"]
+            lines += [f"        r{k}[...] = inputs[{name!r}]" for k, name in enumerate(self._in_names)]
         lines += ["    st = set_all()",
                   "    if st > 1:",
                   "        fail('fmi3SetFloat64', st)"]
         if f._dostep is not None:
             lines.append("    step()")
-        free = " and ".join(["rc(b.block) == b.free_block"] + [f"rc(v[{k}]) == b.free_view" for k in range(n_out)])
+        # Views first: the block of the previous call is busy through its views, not the block.
+        free = " and ".join([f"rc(v[{k}]) == b.free_view" for k in range(n_out)] + ["rc(b.block) == b.free_block"])
         lines += ["    for b in ring:",
                   "        v = b.views",
                   f"        if {free}:",

@@ -97,6 +97,33 @@ def test_fast_path_equals_general_path_and_fmpy_bit_for_bit(fmu3, interface):
         prob.cleanup()
 
 
+def test_fast_path_takes_any_input_the_general_path_takes(fmu3):
+    """Other dtypes, byte orders, strides, broadcast shapes and Python floats are converted as
+    numpy assignment converts them, to the same bits."""
+    nn = 6
+    prob, comp = _component(fmu3, nn)
+    rng = np.random.default_rng(8)
+    base = _inputs(rng, 2 * nn)
+    variants = [
+        {"h": base["h"][::2], "mach": base["mach"][1::2], "throttle": base["throttle"][:nn]},  # strided
+        {"h": np.arange(nn) * 3000, "mach": np.full(nn, 2), "throttle": [1.0] * nn},  # ints, a list
+        {"h": base["h"][:nn].astype(">f8"), "mach": base["mach"][:nn].astype(np.float32),
+         "throttle": np.array([0.9])},  # big-endian, float32, one value for every node
+        {"h": 12e3, "mach": np.float64(3.0), "throttle": np.array(0.85)},  # scalars
+    ]
+    for ins in variants:
+        fast = {}
+        comp.compute(ins, fast)
+        slow = _general(comp, ins)
+        for name in OUTS:
+            assert np.array_equal(fast[name], slow[name]), (name, ins)
+        h, m, t = (np.broadcast_to(np.asarray(ins[k], dtype=float), (nn,)) for k in INS)
+        np.testing.assert_allclose(fast["thrust"], engine(h, m, t)[0][0], rtol=1e-12)
+    with pytest.raises(ValueError):
+        comp.compute({"h": np.ones(nn + 1), "mach": np.ones(nn), "throttle": np.ones(nn)}, {})
+    prob.cleanup()
+
+
 def test_fast_path_only_where_it_applies(fmu3, fmu2):
     cases = [(fmu3, {}, True), (fmu2, {}, False),
              (fmu3, {"variables": {"altitude": {"name": "h", "units": "km"}}}, False),
