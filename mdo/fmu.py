@@ -524,6 +524,7 @@ class FMUInstance:
         self._out_flat = self.out_buf.reshape(-1)
         if not self._out_flat.size:  # argmax of nothing raises; an FMU without outputs has no NaN
             self._out_flat = np.zeros(1)
+        self._out_values = memoryview(self._out_flat)
         self._bind_raw_calls()
 
     def _bind_raw_calls(self):
@@ -599,9 +600,10 @@ class FMUInstance:
 
         argmax stops at, and returns, the first NaN, so the element it points to is NaN exactly
         when any is; it is the cheapest full scan numpy offers for small arrays (~0.2 us against
-        ~0.3 for a dot and ~0.6 for a sum).
+        ~0.3 for a dot and ~0.6 for a sum), and a memoryview reads that element as a Python float
+        at half the cost of ndarray.item.
         """
-        v = self._out_flat.item(self._out_flat.argmax())
+        v = self._out_values[self._out_flat.argmax()]
         if v != v:
             self._nan_check()
 
@@ -708,19 +710,20 @@ def _parse_map(fmu_vars, mapping, path):
 
 class _OutputBlock:
     """Memory for one call's outputs in the fast compute: a (n_out, nn) block, its row views (the
-    arrays handed out), the bound get into it and the bound NaN scan of it.
+    arrays handed out), the bound get into it, and its bound argmax and a memoryview of it for
+    the NaN scan (FMUInstance.check_nan).
 
     free_block / free_view: the reference counts of the block and of a view when only the block's
     own structure refers to them, measured once it is in its ring (count_references).
     """
 
-    __slots__ = ("block", "views", "get", "argmax", "item", "free_block", "free_view")
+    __slots__ = ("block", "views", "get", "argmax", "values", "free_block", "free_view")
 
     def __init__(self, block: np.ndarray, getter_into):
         self.block = block
         self.views = tuple(block)
         flat = block.reshape(-1) if block.size else np.zeros(1)
-        self.argmax, self.item = flat.argmax, flat.item
+        self.argmax, self.values = flat.argmax, memoryview(flat)
         self.get = getter_into(block) if getter_into is not None else _status_ok
         self.free_block = self.free_view = None
 
@@ -1133,7 +1136,7 @@ class FMUComponent(om.ExplicitComponent):
                   "    st = b.get()",
                   "    if st > 1:",
                   "        fail('fmi3GetFloat64', st)",
-                  "    x = b.item(b.argmax())",
+                  "    x = b.values[b.argmax()]",
                   "    if x != x:",
                   "        nan_found(b.block)"]
         lines += [f"    outputs[{name!r}] = v[{k}]" for k, name in enumerate(self._out_names)]
