@@ -239,3 +239,137 @@ def test_batch_protocol_inside_a_larger_model():
     assert set(res) == set(want) and "traj.p0.final:x" in res
     for k, v in want.items():
         np.testing.assert_allclose(res[k][0], np.ravel(v), rtol=1e-13, atol=1e-13)
+
+
+# ------------------------------------------------------------ path constraints over intervals
+G0 = 9.80665
+_THETA = np.array([[0.4, 1.2, 1.9], [1.9, 2.0, 2.1]])  # past pi/2 the bead climbs: y dips and rises
+
+
+def _dip_problem(enforce, mode="multiple", floor=4.9, extra=False, driver=True):
+    """Two segments, RK4 with 8 steps, 3 path points each: a floor on y, which the fastest path
+    to (10, 5) crosses (the cycloid bottoms out at about y = 4.83)."""
+    traj = Trajectory(transcription=mode)
+    ph = Phase(BrachistochroneODE, {}, num_segments=2, num_control_nodes=3, steps_per_segment=8,
+               method="rk4", num_path_points=3)
+    for s in "xyv":
+        ph.add_state(s, fix_initial=True, ref=10)
+    ph.add_control("theta", lower=0.01, upper=np.pi * 0.99)
+    ph.set_duration_bounds(0.05, 2.0)
+    ph.add_parameter("g", G0, units="m/s**2", opt=extra, lower=5.0, upper=15.0)
+    ph.add_boundary_constraint("x", loc="final", equals=10.0, ref=10)
+    ph.add_boundary_constraint("y", loc="final", equals=5.0, ref=10)
+    ph.add_path_constraint("y", lower=floor, ref=1.0, enforce=enforce)
+    if extra:  # an ODE output and a control, which take the sampled path of peaks.py
+        ph.add_path_constraint("check", upper=100.0, ref=10.0, enforce=enforce)
+        ph.add_path_constraint("theta", upper=3.0, enforce=enforce)
+    traj.add_phase("p0", ph)
+    traj.set_objective(time_weight=1.0)
+    p = om.Problem(model=traj, reports=False)
+    if driver:
+        # tol 1e-6: below it SLSQP cycles on the noise of the propagation's FD derivatives
+        p.driver = om.ScipyOptimizeDriver(optimizer="SLSQP", tol=1e-6, maxiter=200, disp=False)
+        p.driver.declare_coloring()
+    p.setup()
+    return p, traj
+
+
+def _dip_guess(theta=_THETA, dt=0.8):
+    return {"initial": {"x": 0.0, "y": 10.0, "v": 0.0}, "parameters": {},
+            "phases": {"p0": {"controls": {"theta": np.array(theta, dtype=float)},
+                              "t_duration": np.full(2, dt)}}}
+
+
+def _fine_y(theta, dt, n=4001):
+    """Independent reference: the brachistochrone written out here, pchip controls from scipy,
+    integrated at 1e-12; y on a fine grid of each segment."""
+    from scipy.integrate import solve_ivp
+    from scipy.interpolate import PchipInterpolator
+    nodes = np.array([0.0, 0.5, 1.0])
+    x, ys = np.array([0.0, 10.0, 0.0]), []
+    for th, T in zip(theta, dt):
+        f = PchipInterpolator(nodes * T, th)
+        sol = solve_ivp(lambda t, s: [s[2] * np.sin(f(t)), -s[2] * np.cos(f(t)), G0 * np.cos(f(t))],
+                        (0.0, T), x, rtol=1e-12, atol=1e-12, dense_output=True)
+        ys.append(sol.sol(np.linspace(0.0, T, n))[1])
+        x = sol.y[:, -1]
+    return np.array(ys)  # (nseg, n)
+
+
+def test_interval_minimum_matches_a_fine_independent_propagation():
+    p, traj = _dip_problem("intervals", driver=False)
+    set_guess(p, traj, single_to_multiple(traj, _dip_guess()))
+    p.run_model()
+    ys = _fine_y(_THETA, [0.8, 0.8])
+    n = ys.shape[1]
+    want = np.array([[ys[s, :n // 2 + 1].min(), ys[s, n // 2:].min()] for s in range(2)]).ravel()
+    got = p.get_val("p0.propagate.path_min:y")
+    # RK4 with 8 steps against 1e-12: the dense output is fourth order too
+    np.testing.assert_allclose(got, want, rtol=0, atol=2e-5)
+    # the dip is between the path points: the lowest checkpoint misses it by far more than that
+    points = p.get_val("p0.propagate.path:states:y")
+    assert points.min() - ys.min() > 0.05
+
+
+def test_interval_constraint_holds_between_path_points_where_points_do_not():
+    fine_min = {}
+    for enforce in ("points", "intervals"):
+        p, traj = _dip_problem(enforce)
+        set_guess(p, traj, single_to_multiple(traj, _dip_guess(np.full((2, 3), 1.0), 0.6)))
+        p.run_driver()
+        assert p.driver.result.success
+        fine_min[enforce] = _fine_y(p.get_val("p0.design.controls:theta"),
+                                    p.get_val("p0.design.t_duration")).min()
+    assert fine_min["points"] < 4.9 - 0.05  # the optimiser dives between the checkpoints
+    assert fine_min["intervals"] > 4.9 - 1e-4  # the flown path keeps to the floor
+
+
+@pytest.mark.parametrize("mode", ["multiple", "single"])
+def test_check_totals_with_interval_constraints(mode):
+    p, traj = _dip_problem("intervals", mode=mode, extra=True)
+    g = _dip_guess()
+    set_guess(p, traj, single_to_multiple(traj, g) if mode == "multiple" else g)
+    p.run_model()
+    assert _check_totals(p) < 2e-6
+
+
+@pytest.mark.parametrize("mode", ["multiple", "single"])
+def test_batch_evaluation_of_interval_constraints_equals_run_model(mode):
+    p, traj = _dip_problem("intervals", mode=mode, extra=True)
+    g = _dip_guess()
+    set_guess(p, traj, single_to_multiple(traj, g) if mode == "multiple" else g)
+    p.run_model()
+    dvs = p.driver.get_design_var_values(driver_scaling=False)
+    rng = np.random.default_rng(11)
+    batch = {k: np.tile(np.asarray(v).ravel(), (3, 1)) for k, v in dvs.items()}
+    batch["p0.design.controls:theta"] *= 1 + 0.05 * rng.uniform(-1, 1, batch["p0.design.controls:theta"].shape)
+    res = traj.evaluate_design_batch(batch)
+    assert {"p0.path_min:y", "p0.path_max:check", "p0.path_max:theta"} <= set(res)
+    for i in range(3):
+        for k, v in batch.items():
+            _set_dv(p, k, v[i])
+        p.run_model()
+        for k, v in p.driver.get_constraint_values(driver_scaling=False).items():
+            np.testing.assert_allclose(res[k][i], np.ravel(v), rtol=1e-12, atol=1e-12)
+
+
+def test_closed_form_peak_of_hermite_pieces_matches_brute_force():
+    from mdo.transcription.peaks import hermite_basis, peak
+    rng = np.random.default_rng(3)
+    V, S = rng.normal(size=(50, 9)), rng.normal(size=(50, 9))
+    windows = np.array([[0, 1, 2, 3, 4], [4, 5, 6, 7, 8]])
+    s = np.linspace(0.0, 1.0, 20001)
+    h00, h10, h01, h11 = hermite_basis(s)
+    for kind, f in (("max", np.max), ("min", np.min)):
+        got = peak(V, S, windows, kind)[0]
+        for w, idx in enumerate(windows):
+            j = idx[:-1]
+            dense = (h00 * V[:, j, None] + h10 * S[:, j, None] + h01 * V[:, j + 1, None]
+                     + h11 * S[:, j + 1, None])
+            np.testing.assert_allclose(got[:, w], f(dense.reshape(50, -1), axis=1), rtol=0, atol=1e-8)
+
+
+def test_bad_enforce_is_an_input_error():
+    ph = _phase(num_segments=2)
+    with pytest.raises(InputError, match="enforce must be one of"):
+        ph.add_path_constraint("v", upper=1.0, enforce="everywhere")
