@@ -7,7 +7,7 @@ dicts of numpy arrays, as the platform's fast ODE evaluator does. The figure is 
 of several repeats of the mean over a batch of calls, in microseconds. The numpy reference is
 the same formula in numpy (tests/engine_oracle.py), measured in the same run.
 
-The last line printed is one JSON object of the figures.
+The last line printed is one JSON object of the figures (keys carry the unit, us = microseconds).
 """
 from __future__ import annotations
 
@@ -68,6 +68,17 @@ def main() -> dict:
             us = _time_us(lambda: comp.compute(inputs, outputs))
             row[key] = us
             results[f"{key}_compute_us_n{nn}"] = round(us, 3)
+            if key.startswith("fmu3"):
+                # The fast ODE evaluator passes new arrays each call (rows of its state): the same
+                # compute on new views of the same values, less the cost of making them.
+                stack = np.stack([inputs[name] for name in ("h", "mach", "throttle")])
+
+                def fresh():
+                    return {"h": stack[0], "mach": stack[1], "throttle": stack[2]}
+
+                us = _time_us(lambda: comp.compute(fresh(), outputs)) - _time_us(fresh)
+                row[key + "_fresh"] = us
+                results[f"{key}_compute_fresh_input_views_us_n{nn}"] = round(us, 3)
             partials: dict = {}
             comp.compute_partials(inputs, partials)
             # a new point each time: compute then partials (the FMU caches its Jacobian per point)
@@ -80,6 +91,9 @@ def main() -> dict:
     print(head + "   (us per compute)")
     for nn, row in rows:
         print(f"{nn:>6} {row['fmu3']:>14.2f} {row['fmu3_general']:>14.2f} {row['fmu2']:>12.2f} {row['numpy']:>10.2f}")
+    print(f"{'N':>6} {'FMI 3 arrays':>14} {'FMI 3 general':>14}   (us per compute on new input arrays each call)")
+    for nn, row in rows:
+        print(f"{nn:>6} {row['fmu3_fresh']:>14.2f} {row['fmu3_general_fresh']:>14.2f}")
     print(head + "   (us per compute + compute_partials: directional derivatives vs analytic numpy)")
     for nn, row in rows:
         print(f"{nn:>6} {row['fmu3_partials']:>14.2f} {row['fmu3_general_partials']:>14.2f} "

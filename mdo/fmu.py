@@ -1109,8 +1109,9 @@ class FMUComponent(om.ExplicitComponent):
               "nan_found": nan_found}
         n_out = len(self._out_names)
         lines = ["def fast_compute(inputs, outputs):"]
-        # Inputs: a memoryview slice assignment copies a float64 array of the row's shape at half
-        # the cost of ndarray assignment; it refuses anything else (another dtype or byte order,
+        # Inputs: a memoryview slice assignment copies a float64 array of the row's shape for
+        # ~0.07 us against ~0.09 for ndarray assignment (half of that for an array exported before,
+        # about the same for a fresh one); it refuses anything else (another dtype or byte order,
         # a shape to broadcast, a scalar), and then numpy assigns every row, converting as ever.
         if self._in_names:
             lines.append("    try:")
