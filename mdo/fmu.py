@@ -54,9 +54,6 @@ SUPPORTED_VERSIONS = ("2.0", "3.0")
 _TMP_PREFIX = "mdo-fmu-"
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _REAL = ("Real", "Float64")
-# FMUComponent._last_set when the FMU holds exactly the current in_buf (set by compute, which then
-# saves the copy of in_buf that compute_partials compares against until it is needed).
-_HELD = "in_buf"
 # The fast compute reuses an output block once sys.getrefcount says only its ring refers to it.
 # That count is exact in CPython with the GIL; elsewhere the fast compute copies instead.
 _REFCOUNTS_EXACT = sys.implementation.name == "cpython" and getattr(sys, "_is_gil_enabled", lambda: True)()
@@ -525,6 +522,9 @@ class FMUInstance:
         if not self._out_flat.size:  # argmax of nothing raises; an FMU without outputs has no NaN
             self._out_flat = np.zeros(1)
         self._out_values = memoryview(self._out_flat)
+        # Set by FMUComponent.compute: the FMU holds exactly in_buf (array mode), so compute_partials
+        # can tell whether it must push its point again without compute copying in_buf each call.
+        self.holds_in_buf = False
         self._bind_raw_calls()
 
     def _bind_raw_calls(self):
@@ -1061,7 +1061,7 @@ class FMUComponent(om.ExplicitComponent):
             v = out[k] if arr else out[:, k]
             factor, offset = self._out_scale[k]
             outputs[name] = v.copy() if (factor, offset) == (1.0, 0.0) else (v + offset) * factor
-        self._last_set = _HELD if arr else None
+        f.holds_in_buf = arr
 
     def _make_fast_compute(self):
         """compute() for the common case: FMI 3 arrays, no unit conversion, no parameter inputs.
@@ -1104,7 +1104,7 @@ class FMUComponent(om.ExplicitComponent):
             f.out_buf[...] = block
             f._nan_check()
 
-        ns = {"comp": self, "HELD": _HELD, "set_all": f._set_all, "step": f._step, "spare": spare,
+        ns = {"fmu": f, "set_all": f._set_all, "step": f._step, "spare": spare,
               "ring": ring if ring is not None else (), "rc": sys.getrefcount, "fail": f._fail,
               "nan_found": nan_found}
         n_out = len(self._out_names)
@@ -1141,7 +1141,7 @@ class FMUComponent(om.ExplicitComponent):
                   "    if x != x:",
                   "        nan_found(b.block)"]
         lines += [f"    outputs[{name!r}] = v[{k}]" for k, name in enumerate(self._out_names)]
-        lines.append("    comp._last_set = HELD")
+        lines.append("    fmu.holds_in_buf = True")
         exec(compile("\n".join(lines), f"<FMUComponent fast compute {f.path.name}>", "exec"), ns)
         if ring is not None:
             spare()  # the first block, so the first call finds it
@@ -1174,7 +1174,7 @@ class FMUComponent(om.ExplicitComponent):
                 tangent += dp * self._param_slope(real, i)
         self._load_inputs(real)  # leave the FMU at the real point
         f.evaluate()
-        self._last_set = _HELD if f.array_mode else None
+        f.holds_in_buf = f.array_mode
         for k, name in enumerate(self._out_names):
             factor, offset = self._out_scale[k]
             outputs[name] = (base[k] + offset) * factor + 1j * (tangent[k] * factor)
@@ -1249,8 +1249,9 @@ class FMUComponent(om.ExplicitComponent):
             return
         if self.under_complex_step:
             inputs = {n: np.real(inputs[n]) for n in self._in_names + self._param_om}
-        if self._last_set is _HELD:
+        if f.holds_in_buf:
             self._last_set = f.in_buf.copy()  # what the FMU holds, before in_buf is reloaded
+            f.holds_in_buf = False
         self._load_inputs(inputs)
         if not f.provides_dd:
             self._fd_partials(partials)
