@@ -58,29 +58,31 @@ def _rate(steps, method, n, repeats, rounds):
 
 
 def _nlp_eval_jac_ms(fd_in_compute, repeats=10):
+    """One objective + constraints + Jacobian evaluation through the driver's own functions (the
+    calls SLSQP makes, with the driver's total coloring), timed at the point a short run reached."""
     from disciplines import ascent as A
     from mdo.transcription.guess import set_guess, single_to_multiple
     from mdo.transcription.heuristic import heuristic_guess
-    from openmdao.utils.coloring import compute_total_coloring
-    prob, traj = A.build_problem("multiple", fd_in_compute=fd_in_compute)
+    prob, traj = A.build_problem("multiple", maxiter=3, fd_in_compute=fd_in_compute)
     hr = heuristic_guess(traj, A.heuristic_laws(), A.INITIAL)
     set_guess(prob, traj, single_to_multiple(traj, hr.guess))
-    prob.run_model()
+    prob.run_driver()  # sets up the driver's functions and computes the coloring
     drv = prob.driver
-    coloring = compute_total_coloring(prob)
-    drv._coloring_info.coloring = coloring
-    drv._total_jac = None
-    of, wrt = list(drv._responses), list(drv._designvars)
+    vals = drv.get_design_var_values()
+    x = np.concatenate([np.ravel(vals[name]) for name in drv._dvlist])
 
     def one():
-        prob.run_model()
-        drv._compute_totals(of=of, wrt=wrt, return_format="array")
+        drv._objfunc(x)
+        drv._gradfunc(x)
 
     one()
-    t = time.perf_counter()
-    for _ in range(repeats):
-        one()
-    return (time.perf_counter() - t) / repeats * 1e3, coloring.total_solves()
+    best = np.inf
+    for _ in range(3):
+        t = time.perf_counter()
+        for _ in range(repeats):
+            one()
+        best = min(best, (time.perf_counter() - t) / repeats)
+    return best * 1e3, drv._coloring_info.coloring.total_solves()
 
 
 def _solve():
