@@ -97,6 +97,41 @@ def test_fast_path_equals_general_path_and_fmpy_bit_for_bit(fmu3, interface):
         prob.cleanup()
 
 
+@pytest.mark.parametrize("interface", ["ME", "CS"])
+def test_fmi2_node_loop_equals_fmpy_bit_for_bit(fmu2, interface):
+    """The FMI 2 loop's raw set/get calls (one per node) against fmpy's FMU2Model wrappers."""
+    from fmpy.fmi2 import FMU2Model
+
+    rng = np.random.default_rng(17)
+    nn = 9
+    prob, comp = _component(fmu2, nn, interface=interface)
+    assert comp._fast is None and not comp._fmu.array_mode
+    ins = _inputs(rng, nn)
+    out = {}
+    comp.compute(ins, out)
+    d = tempfile.mkdtemp(prefix="mdo-test-")
+    md = read_model_description(str(fmu2))
+    extract(str(fmu2), d)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    f = FMU2Model(guid=md.guid, unzipDirectory=d, modelIdentifier=md.modelExchange.modelIdentifier)
+    try:
+        f.instantiate()
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        f.newDiscreteStates()
+        f.enterContinuousTimeMode()
+        for j in range(nn):
+            f.setReal([vr["altitude"], vr["mach"], vr["throttle"]], [ins["h"][j], ins["mach"][j], ins["throttle"][j]])
+            got = f.getReal([vr["thrust"], vr["fuel_flow"], vr["isp"]])
+            assert [out[name][j] for name in OUTS] == got, j
+        f.terminate()
+    finally:
+        f.freeInstance()
+        shutil.rmtree(d)
+    prob.cleanup()
+
+
 def test_fast_path_takes_any_input_the_general_path_takes(fmu3):
     """Other dtypes, byte orders, strides, broadcast shapes and Python floats are converted as
     numpy assignment converts them, to the same bits."""
