@@ -1,5 +1,6 @@
-"""Helpers shared by the discipline and FMU test modules: running one component, and the
-relative error of analytic Jacobians against check_partials / check_totals references."""
+"""Helpers shared by the test modules: running one component or one ODE group, random
+spaceplane ODE inputs, and the relative error of analytic Jacobians against check_partials /
+check_totals references."""
 from __future__ import annotations
 
 import numpy as np
@@ -15,6 +16,31 @@ def run_component(comp, values: dict, complex_step: bool = True, name: str = "co
         prob.set_val(key, val)
     prob.run_model()
     return prob
+
+
+def run_ode(ode_class, opts: dict, nn: int, inputs: dict) -> om.Problem:
+    """An ODE group as the model of a problem, run at `inputs` (promoted names)."""
+    prob = om.Problem(reports=False)
+    prob.model = ode_class(num_nodes=nn, **opts)
+    prob.setup()
+    for key, val in inputs.items():
+        prob.set_val(key, val)
+    prob.run_model()
+    return prob
+
+
+def spaceplane_inputs(nn: int, rng: np.random.Generator, mode: str) -> dict:
+    """Random SpaceplaneODE inputs across the ascent corridor (and the rocket parameters)."""
+    from disciplines.environment import WGS84_A
+    inputs = {"r": WGS84_A + rng.uniform(4e3, 110e3, nn), "lon": rng.uniform(-0.5, 0.5, nn),
+              "lat": rng.uniform(-0.2, 0.2, nn), "v": rng.uniform(300, 7500, nn),
+              "gamma": rng.uniform(-0.3, 0.5, nn), "chi": rng.uniform(1.0, 2.0, nn),
+              "m": rng.uniform(6e4, 2.4e5, nn), "alpha": rng.uniform(0, 0.6, nn),
+              "throttle": rng.uniform(0.4, 1.0, nn), "bank": rng.uniform(-0.1, 0.1, nn),
+              "S_ref": np.array([310.0])}
+    if mode == "rocket":
+        inputs.update({"F_vac": np.array([3.9e6]), "Isp": np.array([445.0]), "A_e": np.array([6.5])})
+    return inputs
 
 
 def jacobian_error(pairs: dict) -> float:

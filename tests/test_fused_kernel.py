@@ -4,6 +4,7 @@ import numpy as np
 import openmdao.api as om
 import pytest
 
+from helpers import run_ode, spaceplane_inputs
 from mdo.errors import InputError
 from mdo.jit import PointKernel, jit_enabled, jitable
 from mdo.propagation.fast_ode import FastODE
@@ -11,29 +12,6 @@ from mdo.propagation.fast_ode import FastODE
 pytestmark = pytest.mark.skipif(not jit_enabled(), reason="numba not available (or MDO_JIT=0)")
 
 STATES = ("r", "lon", "lat", "v", "gamma", "chi", "m")
-
-
-def _run_model(ode_class, opts, nn, inputs):
-    p = om.Problem(reports=False)
-    p.model.add_subsystem("ode", ode_class(num_nodes=nn, **opts), promotes=["*"])
-    p.setup()
-    for k, v in inputs.items():
-        p.set_val(k, v)
-    p.run_model()
-    return p
-
-
-def _spaceplane_inputs(nn, rng, mode):
-    from disciplines.environment import WGS84_A
-    inputs = {"r": WGS84_A + rng.uniform(4e3, 110e3, nn), "lon": rng.uniform(-0.5, 0.5, nn),
-              "lat": rng.uniform(-0.2, 0.2, nn), "v": rng.uniform(300, 7500, nn),
-              "gamma": rng.uniform(-0.3, 0.5, nn), "chi": rng.uniform(1.0, 2.0, nn),
-              "m": rng.uniform(6e4, 2.4e5, nn), "alpha": rng.uniform(0, 0.6, nn),
-              "throttle": rng.uniform(0.4, 1.0, nn), "bank": rng.uniform(-0.1, 0.1, nn),
-              "S_ref": np.array([310.0])}
-    if mode == "rocket":
-        inputs.update({"F_vac": np.array([3.9e6]), "Isp": np.array([445.0]), "A_e": np.array([6.5])})
-    return inputs
 
 
 def _fused_call(ev, inputs, controls=("alpha", "throttle")):
@@ -59,10 +37,10 @@ def _compare(ev, p, out, rtol=1e-14):
 
 @pytest.mark.parametrize("mode,runs", [("airbreathing", 2), ("rocket", 1)])
 @pytest.mark.parametrize("nn", [1, 17])
-def test_fused_kernel_equals_run_model(mode, runs, nn):
+def test_fused_kernel_equalsrun_ode(mode, runs, nn):
     from disciplines.ode import SpaceplaneODE
-    inputs = _spaceplane_inputs(nn, np.random.default_rng(nn), mode)
-    p = _run_model(SpaceplaneODE, {"mode": mode}, nn, inputs)
+    inputs = spaceplane_inputs(nn, np.random.default_rng(nn), mode)
+    p = run_ode(SpaceplaneODE, {"mode": mode}, nn, inputs)
     ev = FastODE(SpaceplaneODE, {"mode": mode}, nn)
     kern, out = _fused_call(ev, inputs)
     # the FMU is the one component without a point kernel: it splits the air-breathing ODE in two
@@ -78,13 +56,13 @@ def test_fused_kernel_out_of_table_and_non_finite_nodes(mode):
     from disciplines.environment import SMOOTH_Z_MAX, SMOOTH_Z_MIN, WGS84_A
     from disciplines.ode import SpaceplaneODE
     nn = 6
-    inputs = _spaceplane_inputs(nn, np.random.default_rng(7), mode)
+    inputs = spaceplane_inputs(nn, np.random.default_rng(7), mode)
     cases = {"above": [WGS84_A + SMOOTH_Z_MAX + 3e4, WGS84_A + SMOOTH_Z_MAX + 1.0],
              "below": [WGS84_A + SMOOTH_Z_MIN - 2e3]}
     for label, rs in cases.items():
         case = {k: np.array(v, copy=True) for k, v in inputs.items()}
         case["r"][:len(rs)] = rs
-        p = _run_model(SpaceplaneODE, {"mode": mode}, nn, case)
+        p = run_ode(SpaceplaneODE, {"mode": mode}, nn, case)
         ev = FastODE(SpaceplaneODE, {"mode": mode}, nn)
         _, out = _fused_call(ev, case)
         _compare(ev, p, out)
@@ -97,7 +75,7 @@ def test_fused_kernel_out_of_table_and_non_finite_nodes(mode):
     assert not finite[2] and not finite[3]
     keep = [0, 1, 4, 5]
     sub = {k: (v[keep] if np.size(v) == nn else v) for k, v in nan_case.items()}
-    p = _run_model(SpaceplaneODE, {"mode": mode}, len(keep), sub)
+    p = run_ode(SpaceplaneODE, {"mode": mode}, len(keep), sub)
     for i, s in enumerate(STATES):
         np.testing.assert_allclose(out[i, keep], p.get_val(f"{s}_dot"), rtol=1e-14, atol=1e-300)
 
@@ -105,7 +83,7 @@ def test_fused_kernel_out_of_table_and_non_finite_nodes(mode):
 def test_fused_kernel_rocket_bad_isp_raises():
     from disciplines.ode import SpaceplaneODE
     nn = 4
-    inputs = _spaceplane_inputs(nn, np.random.default_rng(3), "rocket")
+    inputs = spaceplane_inputs(nn, np.random.default_rng(3), "rocket")
     inputs["Isp"] = np.array([0.0])
     ev = FastODE(SpaceplaneODE, {"mode": "rocket"}, nn)
     with pytest.raises(InputError, match="Isp"):
@@ -115,7 +93,7 @@ def test_fused_kernel_rocket_bad_isp_raises():
 def test_fused_kernel_off_gives_the_generic_kernel(monkeypatch):
     from disciplines.ode import SpaceplaneODE
     nn = 5
-    inputs = _spaceplane_inputs(nn, np.random.default_rng(5), "airbreathing")
+    inputs = spaceplane_inputs(nn, np.random.default_rng(5), "airbreathing")
     monkeypatch.setenv("MDO_JIT", "0")
     ev = FastODE(SpaceplaneODE, {"mode": "airbreathing"}, nn)
     kern, out = _fused_call(ev, inputs)
@@ -201,7 +179,7 @@ def test_fused_kernel_user_ode_with_unit_conversions():
     nn = 9
     rng = np.random.default_rng(11)
     v, theta, g = rng.uniform(0, 10, nn), rng.uniform(0, 3, nn), np.array([9.0])
-    p = _run_model(_UserODE, {}, nn, {"v": v, "theta": theta, "g": g})
+    p = run_ode(_UserODE, {}, nn, {"v": v, "theta": theta, "g": g})
     ev = FastODE(_UserODE, {}, nn)
     ev.set_input("g", g)
     kern = ev.kernel([None, None, "v"], ["theta"], ["xdot", "ydot", "vdot"])

@@ -1,10 +1,10 @@
 """Fixed-step RK order, batching, the fast ODE evaluator against run_model, adaptive propagation with events."""
 import numpy as np
-import openmdao.api as om
 import pytest
 from hypothesis import given, settings, strategies as st
 
 from brachistochrone_ode import BrachistochroneODE
+from helpers import run_ode, spaceplane_inputs
 from mdo.errors import InputError
 from mdo.propagation.adaptive import Event, propagate_adaptive
 from mdo.propagation.fast_ode import FastODE
@@ -107,21 +107,11 @@ def test_batched_equals_separate(nb, seed):
         np.testing.assert_allclose(rb[:, :, b], r1[:, :, 0], rtol=1e-14, atol=1e-14)
 
 
-def _run_model_outputs(ode_class, opts, nn, inputs):
-    p = om.Problem(reports=False)
-    p.model = ode_class(num_nodes=nn, **opts)
-    p.setup()
-    for k, v in inputs.items():
-        p.set_val(k, v)
-    p.run_model()
-    return p
-
-
 def test_fast_ode_equals_run_model_brachistochrone():
     nn = 6
     rng = np.random.default_rng(0)
     inputs = {"v": rng.uniform(0, 10, nn), "theta": rng.uniform(0, 3, nn), "g": np.array([9.0])}
-    p = _run_model_outputs(BrachistochroneODE, {}, nn, inputs)
+    p = run_ode(BrachistochroneODE, {}, nn, inputs)
     ev = FastODE(BrachistochroneODE, {}, nn)
     for k, v in inputs.items():
         ev.set_input(k, v)
@@ -135,19 +125,10 @@ def test_fast_ode_equals_run_model_brachistochrone():
 
 @pytest.mark.parametrize("mode", ["airbreathing", "rocket"])
 def test_fast_ode_equals_run_model_spaceplane(mode):
-    from disciplines.environment import WGS84_A
     from disciplines.ode import SpaceplaneODE
     nn = 12
-    rng = np.random.default_rng(1)
-    inputs = {"r": WGS84_A + rng.uniform(4e3, 110e3, nn), "lon": rng.uniform(-0.5, 0.5, nn),
-              "lat": rng.uniform(-0.2, 0.2, nn), "v": rng.uniform(300, 7500, nn),
-              "gamma": rng.uniform(-0.3, 0.5, nn), "chi": rng.uniform(1.0, 2.0, nn),
-              "m": rng.uniform(6e4, 2.4e5, nn), "alpha": rng.uniform(0, 0.6, nn),
-              "throttle": rng.uniform(0.4, 1.0, nn), "bank": rng.uniform(-0.1, 0.1, nn),
-              "S_ref": np.array([310.0])}
-    if mode == "rocket":
-        inputs.update({"F_vac": np.array([3.9e6]), "Isp": np.array([445.0]), "A_e": np.array([6.5])})
-    p = _run_model_outputs(SpaceplaneODE, {"mode": mode}, nn, inputs)
+    inputs = spaceplane_inputs(nn, np.random.default_rng(1), mode)
+    p = run_ode(SpaceplaneODE, {"mode": mode}, nn, inputs)
     ev = FastODE(SpaceplaneODE, {"mode": mode}, nn)
     for k, v in inputs.items():
         ev.set_input(k, v)

@@ -22,7 +22,7 @@ from openmdao.core.component import Component
 from openmdao.utils.units import unit_conversion
 
 from mdo.errors import InputError
-from mdo.propagation.fused import build_fused_kernel
+from mdo.propagation.kernels import build_fused_kernel, build_generic_kernel
 
 _log = logging.getLogger(__name__)
 
@@ -220,71 +220,15 @@ class FastODE:
         the values of that call (until the next one).
 
         With numba, runs of components that offer a point kernel are compiled
-        into one loop over the nodes each (`mdo.propagation.fused`); fused=False,
+        into one loop over the nodes each (`mdo.propagation.kernels`); fused=False,
         or nothing to fuse, gives the generic kernel.
         """
-        generic = self._generic_kernel(x_inputs, u_inputs, rate_outputs)
+        generic = build_generic_kernel(self, x_inputs, u_inputs, rate_outputs)
         if fused:
             fast = build_fused_kernel(self, x_inputs, u_inputs, rate_outputs, generic)
             if fast is not None:
                 return fast
         return generic
-
-    def _generic_kernel(self, x_inputs, u_inputs, rate_outputs):
-        """kernel() through every component's compute: evaluate() with the setting and reading
-        written out as straight-line code, generated once (at a few microseconds of component
-        time per stage, the loops, tuple unpacking and calls of the generic path are a sizeable
-        share)."""
-        ns: dict[str, Any] = {"_vec": self._compute_with_vectors}
-        lines = ["def kernel(x, u, t, out):"]
-        refs: dict[int, str] = {}
-
-        def ref(obj, prefix):
-            name = refs.get(id(obj))
-            if name is None:
-                name = f"{prefix}{len(refs)}"
-                refs[id(obj)] = name
-                ns[name] = obj
-            return name
-
-        def const(value):
-            name = f"k{len(ns)}"
-            ns[name] = float(value)
-            return name
-
-        for arg, names in (("x", x_inputs), ("u", u_inputs)):
-            for i, name in enumerate(names):
-                if name is None:
-                    continue
-                plain, conv = self.input_slots(name)
-                if len(plain) + len(conv) > 1:
-                    lines.append(f"    v = {arg}[{i}]")
-                    val = "v"
-                else:
-                    val = f"{arg}[{i}]"
-                for d, k in plain:
-                    lines.append(f"    {ref(d, 'd')}[{k!r}] = {val}")
-                for d, k, f, o in conv:
-                    lines.append(f"    {ref(d, 'd')}[{k!r}] = ({val} + {const(o)}) * {const(f)}")
-        for n, st in enumerate(self.steps):
-            ins = ref(st.inputs, "d")
-            for rel, sdict, skey, fac, off, idx in st.pulls:
-                v = f"{ref(sdict, 'd')}[{skey!r}]"
-                if idx is not None:
-                    v = f"{v}.ravel()[{ref(idx, 'i')}]"
-                if not (fac == 1.0 and off == 0.0):
-                    v = f"({v} + {const(off)}) * {const(fac)}"
-                lines.append(f"    {ins}[{rel!r}] = {v}")
-            if st.vector_mode:
-                lines.append(f"    _vec({ref(st, 's')})")
-            else:
-                lines.append(f"    {ref(st.comp.compute, 'c')}({ins}, {ref(st.outputs, 'd')})")
-        for i, name in enumerate(rate_outputs):
-            d, k = self.output_slot(name)
-            lines.append(f"    out[{i}] = {ref(d, 'd')}[{k!r}]")
-        lines.append("    return out")
-        exec(compile("\n".join(lines), f"<FastODE kernel {type(self.problem.model).__name__}>", "exec"), ns)
-        return ns["kernel"]
 
     @staticmethod
     def _compute_with_vectors(st: _Step) -> None:

@@ -1,4 +1,11 @@
-"""Fused, compiled right-hand sides for FastODE: runs of point-kernel components in one loop.
+"""The propagators' right-hand sides, generated from a FastODE: generic and fused (compiled).
+
+The generic kernel is straight-line Python: each component's inputs from the state and control
+rows, the promoted inputs and the earlier outputs, then its compute (at a few microseconds of
+component time per stage, the loops, tuple unpacking and calls of a generic evaluation loop
+would be a sizeable share).
+
+The fused kernel compiles runs of point-kernel components into one loop each:
 
 A *run* is a maximal sequence of consecutive components (in execution order) that each offer a
 ``PointKernel`` (``mdo.jit``). For each run one function is generated and compiled with numba:
@@ -19,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from mdo.jit import compile_source, fingerprint, jit_enabled, numba
+from mdo.jit import compile_source, fingerprint, jit_enabled
 
 _log = logging.getLogger(__name__)
 
@@ -97,6 +104,30 @@ class _Builder:
         return ("prom", prom, fac, off)
 
 
+def build_generic_kernel(fast, x_inputs, u_inputs, rate_outputs):
+    """kernel(x, u, t, out) through every component's own compute."""
+    b = _Builder(fast, x_inputs, u_inputs, rate_outputs)
+    py = ["def kernel(x, u, t, out):"]
+    for i in range(len(fast.steps)):
+        _emit_plain_step(b, py, i, {})
+    _emit_rates(b, py, set())
+    return _define(b, py, "kernel")
+
+
+def _emit_rates(b, py, done):
+    for i, name in enumerate(b.rate_outputs):
+        if i not in done:
+            d, k = b.fast.output_slot(name)
+            py.append(f"    out[{i}] = {b.ref(d, 'd')}[{k!r}]")
+    py.append("    return out")
+
+
+def _define(b, py, kind):
+    ns = dict(b.ns)
+    exec(compile("\n".join(py), f"<FastODE {kind} {type(b.fast.problem.model).__name__}>", "exec"), ns)
+    return ns["kernel"]
+
+
 def build_fused_kernel(fast, x_inputs, u_inputs, rate_outputs, generic):
     """A kernel(x, u, t, out) with the point-kernel runs compiled, or None if there is nothing to fuse."""
     if not jit_enabled():
@@ -115,7 +146,6 @@ def build_fused_kernel(fast, x_inputs, u_inputs, rate_outputs, generic):
             runs[-1].append(i)
         else:
             runs.append([i])
-    run_of = {i: r for r, idx in enumerate(runs) for i in idx}
     # every output of a fused step gets a buffer row; its view is the output's home after a call
     buf_row: dict[tuple[int, str], tuple[int, int]] = {}
     buffers = []
@@ -145,17 +175,10 @@ def build_fused_kernel(fast, x_inputs, u_inputs, rate_outputs, generic):
                 py.append(f"    {outs}[{o!r}] = {b.ref(views[(i, o)], 'V')}")
     for i in range(runs[-1][-1] + 1, len(fast.steps)):
         _emit_plain_step(b, py, i, views)
-    for i, name in enumerate(rate_outputs):
-        if i in rates_done:
-            continue
-        d, k = fast.output_slot(name)
-        py.append(f"    out[{i}] = {b.ref(d, 'd')}[{k!r}]")
-    py.append("    return out")
-    ns = dict(b.ns)
-    exec(compile("\n".join(py), f"<FastODE fused kernel {type(fast.problem.model).__name__}>", "exec"), ns)
+    _emit_rates(b, py, rates_done)
+    kernel = _define(b, py, "fused kernel")
     _log.debug("fused %d of %d ODE components into %d compiled runs", sum(map(len, runs)), len(fast.steps),
                len(runs))
-    kernel = ns["kernel"]
     kernel.fused_runs = tuple(tuple(fast.steps[i].comp.pathname for i in idx) for idx in runs)
     return kernel
 
