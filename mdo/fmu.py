@@ -540,7 +540,10 @@ class FMUInstance:
         raw_set = dll["fmi3SetFloat64" if v3 else "fmi2SetReal"]  # __getitem__: a new, unprototyped pointer
         raw_get = dll["fmi3GetFloat64" if v3 else "fmi2GetReal"]
         raw_set.restype = raw_get.restype = ctypes.c_int
-        inst = ctypes.c_void_p(self.inst)
+        if self.provides_dd:
+            self._raw_dd = dll["fmi3GetDirectionalDerivative" if v3 else "fmi2GetDirectionalDerivative"]
+            self._raw_dd.restype = ctypes.c_int
+        self._inst_arg = inst = ctypes.c_void_p(self.inst)
         n_in, n_out = ctypes.c_size_t(self.n_in), ctypes.c_size_t(self.n_out)
         if self.array_mode:
             self._set_all = functools.partial(raw_set, inst, self.in_vrs, n_in, self._in_ptr,
@@ -562,6 +565,17 @@ class FMUInstance:
                              f"{(self.n_out, self.num_nodes)}, found {dest.dtype} {dest.shape}")
         return functools.partial(*self._get_args, dest.ctypes.data_as(POINTER(c_double)),
                                  ctypes.c_size_t(dest.size))
+
+    def directional_call(self, seed_ptr, sens_ptr, n_seed: int, n_sens: int):
+        """An argument-free GetDirectionalDerivative of every output along `seed_ptr` (n_seed values
+        over all inputs) into `sens_ptr` (n_sens values); the caller keeps both buffers alive."""
+        n_out, n_in = ctypes.c_size_t(self.n_out), ctypes.c_size_t(self.n_in)
+        if self.version == 3:
+            args = (self._inst_arg, self.out_vrs, n_out, self.in_vrs, n_in, seed_ptr, ctypes.c_size_t(n_seed),
+                    sens_ptr, ctypes.c_size_t(n_sens))
+        else:
+            args = (self._inst_arg, self.out_vrs, n_out, self.in_vrs, n_in, seed_ptr, sens_ptr)
+        return functools.partial(self._raw_dd, *args)
 
     # -- evaluation ----------------------------------------------------------
 
@@ -980,6 +994,8 @@ class FMUComponent(om.ExplicitComponent):
         for p in range(len(self._pairs)):
             items = sorted(per_pair[p])
             self._scatter.append(tuple(np.array([t[i] for t in items], dtype=np.int64) for i in (1, 2, 3)))
+        # The same (color, row) pairs as indices into the flattened sensitivities: one 1-D take per pair.
+        self._scatter_flat = [ci * self._sens.shape[1] + gr for ci, gr, _ in self._scatter]
 
     def _plan_per_node(self, pattern, nn):
         f = self._fmu
@@ -1010,14 +1026,16 @@ class FMUComponent(om.ExplicitComponent):
         if not f.provides_dd or not self._pairs:
             return
         if f.array_mode:
-            self._ptrs["seed"] = [row.ctypes.data_as(dbl) for row in self._seeds]
-            self._ptrs["sens"] = [row.ctypes.data_as(dbl) for row in self._sens]
+            n_known, n_unknown = len(f.in_vars) * f.num_nodes, len(f.out_vars) * f.num_nodes
+            self._ptrs["dd"] = [f.directional_call(seed.ctypes.data_as(dbl), sens.ctypes.data_as(dbl), n_known,
+                                                   n_unknown) for seed, sens in zip(self._seeds, self._sens)]
         else:
-            n_out = len(f.out_vars)
-            self._ptrs["groups"] = [
-                (seed.ctypes.data_as(dbl), [ctypes.cast(sens.ctypes.data + 8 * n_out * j, dbl)
-                                            for j in range(f.num_nodes)])
-                for seed, sens, _ in self._groups]
+            n_in, n_out = len(f.in_vars), len(f.out_vars)
+            # Per node, one call per seed group, each writing that node's row of the group's buffer.
+            self._ptrs["dd"] = [
+                [f.directional_call(seed.ctypes.data_as(dbl), ctypes.cast(sens.ctypes.data + 8 * n_out * j, dbl),
+                                    n_in, n_out) for seed, sens, _ in self._groups]
+                for j in range(f.num_nodes)]
 
     # -- evaluation ----------------------------------------------------------------
 
@@ -1256,21 +1274,17 @@ class FMUComponent(om.ExplicitComponent):
         if not f.provides_dd:
             self._fd_partials(partials)
         elif f.array_mode:
-            if self._last_set is None or not np.array_equal(self._last_set, f.in_buf):
+            # Bytes, not values: the question is whether the FMU holds exactly these inputs.
+            if self._last_set is None or self._last_set.tobytes() != f.in_buf.tobytes():
                 f.set_inputs_only()
                 self._last_set = f.in_buf.copy()
-            n_known = len(f.in_vars) * f.num_nodes
-            n_unknown = len(f.out_vars) * f.num_nodes
-            dd = f._dd
-            for seed_ptr, sens_ptr in zip(self._ptrs["seed"], self._ptrs["sens"]):
-                st = dd(f.inst, f.out_vrs, len(f.out_vars), f.in_vrs, len(f.in_vars), seed_ptr, n_known,
-                        sens_ptr, n_unknown)
+            for dd in self._ptrs["dd"]:
+                st = dd()
                 if st > 1:
                     f._fail("fmi3GetDirectionalDerivative", st)
-            sens = self._sens
-            for p, (of, wrt, k, c, rows, cols) in enumerate(self._pairs):
-                ci, gr, _ = self._scatter[p]
-                partials[of, wrt] = self._unit_scaled(sens[ci, gr], k, c)
+            sens = self._sens.reshape(-1)
+            for (of, wrt, k, c, rows, cols), at in zip(self._pairs, self._scatter_flat):
+                partials[of, wrt] = self._unit_scaled(sens[at], k, c)
         else:
             self._loop_partials(partials)
 
@@ -1298,15 +1312,10 @@ class FMUComponent(om.ExplicitComponent):
 
     def _loop_partials(self, partials):
         f = self._fmu
-        dd, inst, v3 = f._dd, f.inst, f.version == 3
-        n_in, n_out = len(f.in_vars), len(f.out_vars)
-        for j in range(f.num_nodes):
+        for j, calls in enumerate(self._ptrs["dd"]):
             f.set_inputs_only(j)
-            for seed_ptr, ptrs in self._ptrs["groups"]:
-                if v3:
-                    st = dd(inst, f.out_vrs, n_out, f.in_vrs, n_in, seed_ptr, n_in, ptrs[j], n_out)
-                else:
-                    st = dd(inst, f.out_vrs, n_out, f.in_vrs, n_in, seed_ptr, ptrs[j])
+            for dd in calls:
+                st = dd()
                 if st > 1:
                     f._fail("GetDirectionalDerivative", st)
         for of, wrt, k, c, rows, cols in self._pairs:
