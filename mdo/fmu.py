@@ -57,6 +57,8 @@ _REAL = ("Real", "Float64")
 # The fast compute reuses an output block once sys.getrefcount says only its ring refers to it.
 # That count is exact in CPython with the GIL; elsewhere the fast compute copies instead.
 _REFCOUNTS_EXACT = sys.implementation.name == "cpython" and getattr(sys, "_is_gil_enabled", lambda: True)()
+# The fast ODE evaluator holds one call's outputs while the next runs (two blocks in turn); eight
+# leave room for callers that keep a few calls' outputs.
 _RING_MAX = 8
 
 
@@ -1106,12 +1108,17 @@ class FMUComponent(om.ExplicitComponent):
             return None
         ring = [] if _REFCOUNTS_EXACT else None
         get_all = f._get_all
+        told = []
 
         def spare():
             if ring is not None and len(ring) < _RING_MAX:
                 ring.append(_OutputBlock(np.empty((f.n_out, f.num_nodes)), f.getter_into))
                 ring[-1].count_references()
                 return ring[-1]
+            if ring and not told:
+                told.append(True)
+                log.debug("%s: the caller holds the outputs of %d calls; further outputs are copies",
+                          f.path.name, len(ring))
             st = get_all()
             if st > 1:
                 f._fail("fmi3GetFloat64", st)

@@ -242,6 +242,28 @@ def test_output_memory_is_reused_when_nobody_holds_it(fmu3):
     prob.cleanup()
 
 
+def test_without_exact_reference_counts_every_output_is_a_copy(fmu3, monkeypatch):
+    """Where sys.getrefcount cannot be trusted (free-threaded builds, other interpreters) the fast
+    compute keeps no ring and hands out a fresh copy per call, with the same values."""
+    monkeypatch.setattr(fmu_mod, "_REFCOUNTS_EXACT", False)
+    rng = np.random.default_rng(14)
+    nn = 20
+    prob, comp = _component(fmu3, nn)
+    assert comp._fast.__globals__["ring"] == ()
+    kept = []
+    for _ in range(4):
+        ins, out = _inputs(rng, nn), {}
+        comp.compute(ins, out)
+        slow = _general(comp, ins)
+        for name in OUTS:
+            assert np.array_equal(out[name], slow[name])
+        kept.append((out, slow))
+    for out, slow in kept:
+        for name in OUTS:
+            assert np.array_equal(out[name], slow[name])
+    prob.cleanup()
+
+
 def test_error_status_on_the_fast_path_names_the_fmu(fmu3):
     prob, comp = _component(fmu3, 4)
     comp._fmu.fmu.terminate()  # the FMU now refuses inputs
