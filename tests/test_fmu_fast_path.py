@@ -293,6 +293,24 @@ def test_nan_scan_finds_a_nan_anywhere(fmu3):
     prob.cleanup()
 
 
+def test_nan_from_finite_inputs_raises_on_the_fast_path_as_on_the_general_path(fmu3):
+    """Mach 1e308 overflows the surrogate's capture term (inf * 0): NaN from finite inputs."""
+    nn = 4
+    prob, comp = _component(fmu3, nn)
+    ins = {"h": np.full(nn, 1e4), "mach": np.array([2.0, 1e308, 2.0, 2.0]), "throttle": np.ones(nn)}
+    messages = []
+    for fast in (True, False):
+        with pytest.raises(FMUOutputError, match=r"NaN outputs \{'thrust': \[1\], 'isp': \[1\]\}.*node 1: "
+                                                 r"altitude=10000, mach=1e\+308") as info:
+            comp.compute(ins, {}) if fast else _general(comp, ins)
+        messages.append(str(info.value))
+    assert messages[0] == messages[1]
+    ok = {}
+    comp.compute(_inputs(np.random.default_rng(5), nn), ok)  # and the component carries on
+    assert np.isfinite(ok["thrust"]).all()
+    prob.cleanup()
+
+
 def test_nan_input_node_gives_nan_output_on_the_fast_path(fmu3):
     nn = 6
     prob, comp = _component(fmu3, nn)
