@@ -765,6 +765,11 @@ class FMUComponent(om.ExplicitComponent):
     every Real output an output, both in the FMU's units. Parameters listed in
     `parameter_inputs` become OpenMDAO inputs of shape (1,) (e.g. an engine
     scale as a design variable); their partials are finite differences.
+
+    compute() also works on plain dicts of arrays. The arrays it puts in `outputs`
+    are never written again while anything refers to them (or to a view of them);
+    with the fast path, an output nobody refers to any more lends its memory, and
+    the array object itself, to a later call.
     """
 
     def initialize(self):
