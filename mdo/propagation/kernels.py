@@ -68,9 +68,7 @@ def _conv(expr, fac, off):
 class _Builder:
     def __init__(self, fast, x_inputs, u_inputs, rate_outputs):
         self.fast = fast
-        self.n = fast.num_nodes
         self.ns: dict[str, Any] = {}
-        self.key_parts: list[str] = []
         self._refs: dict[int, str] = {}
         # (id(dict), key) -> (promoted name, factor, offset) for every promoted-input target
         self.target_of = {(id(d), k): (prom, f, o) for prom, tg in fast._targets.items() for d, k, f, o in tg}
@@ -165,7 +163,7 @@ def build_fused_kernel(fast, x_inputs, u_inputs, rate_outputs, generic):
         prev_end = runs[r - 1][-1] + 1 if r else 0
         for i in range(prev_end, first):
             _emit_plain_step(b, py, i, views)
-        fn, args = _compile_run(b, r, idx, pks, buffers[r], buf_row, views, rates_done)
+        fn, args = _compile_run(b, idx, pks, buf_row, views, rates_done)
         py.append(f"    if not {b.ref(fn, 'R')}(x, u, {', '.join(args + [b.ref(buffers[r], 'B'), 'out'])}):")
         py.append(f"        return {b.ref(generic, 'G')}(x, u, t, out)")
         for i in idx:
@@ -210,8 +208,9 @@ def _emit_plain_step(b, py, i, views):
         py.append(f"    {b.ref(st.comp.compute, 'c')}({ins}, {b.ref(st.outputs, 'd')})")
 
 
-def _compile_run(b, r, idx, pks, buf, buf_row, views, rates_done):
-    """Generate and compile run r; returns (compiled function, Python argument expressions)."""
+def _compile_run(b, idx, pks, buf_row, views, rates_done):
+    """Generate and compile the run of steps idx; returns (compiled function, Python argument
+    expressions to pass after x and u)."""
     fast = b.fast
     ns: dict[str, Any] = {"np": np}
     key = []
@@ -219,7 +218,7 @@ def _compile_run(b, r, idx, pks, buf, buf_row, views, rates_done):
     ext_name: dict[str, str] = {}   # Python expression -> numba argument name
     body: list[str] = []
     local: dict[tuple[int, str], str] = {}
-    loaded: dict[tuple, str] = {}
+    loaded: dict[str, str] = {}     # input expression -> the local it is read into
     uses_x = uses_u = False
 
     def external(expr):
@@ -274,11 +273,10 @@ def _compile_run(b, r, idx, pks, buf, buf_row, views, rates_done):
         args = []
         for rel in pk.inputs:
             expr = value(st, rel)
-            lk = ("in", expr)
-            if lk not in loaded:
-                loaded[lk] = f"a{len(loaded)}"
-                body.append(f"        {loaded[lk]} = {expr}")
-            args.append(loaded[lk])
+            if expr not in loaded:
+                loaded[expr] = f"a{len(loaded)}"
+                body.append(f"        {loaded[expr]} = {expr}")
+            args.append(loaded[expr])
         if pk.valid is not None:
             vname = f"W{i}"
             ns[vname] = pk.valid
@@ -288,7 +286,7 @@ def _compile_run(b, r, idx, pks, buf, buf_row, views, rates_done):
             body.append("            return False")
         outs = [f"o{i}_{j}" for j in range(len(pk.outputs))]
         call = f"{fname}({', '.join(args + const_names(pk.consts, f'F{i}c'))})"
-        body.append(f"        {outs[0]}, = ({call},)" if len(outs) == 1 else f"        {', '.join(outs)} = {call}")
+        body.append(f"        {', '.join(outs)} = {call}")  # one output: the bare value
         for o, loc in zip(pk.outputs, outs):
             local[(i, o)] = loc
             _, row = buf_row[(i, o)]
