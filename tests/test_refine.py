@@ -44,3 +44,17 @@ def test_path_bound_violation_is_reported_with_its_size():
     v = [x for x in rep.violations if x[1] == "x" and x[2] == "upper"]
     assert v and v[0][5] >= 0.5 - 1e-6
     assert "violated" in rep.summary()
+
+
+def test_a_diverging_segment_is_reported_not_raised():
+    p, traj = brachistochrone("multiple", nseg=3, steps=40, driver=False)
+    g = _guess(traj)
+    g["phases"]["p0"]["states"]["v"][1] = np.nan  # an NLP iterate gone wrong
+    rep = refine(traj, g)
+    assert ("p0", 1, "own") in rep.failed
+    assert "propagation failed" in rep.summary()
+    # defects into and out of the failed segment are NaN, not numbers that look fine
+    assert np.isnan([d[3] for d in rep.defects if d[1] in (1, 2)]).all()
+    # the flown path starts segment 1 from segment 0's end and is unaffected
+    assert not any(kind == "flown" for _, _, kind in rep.failed)
+    assert np.isfinite(rep.final_state["p0"]["x"])

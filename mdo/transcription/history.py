@@ -47,13 +47,20 @@ def simulate(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20, cha
             def f(t, xx, _c=ctl):
                 return rhs1(xx, _c(t))
 
-            res = propagate_adaptive(f, x, (t0, t0 + dt), method=method, rtol=rtol, atol=rtol * scale)
             tt = np.linspace(t0, t0 + dt, points_per_segment)
-            xs = res.sol(tt) if res.sol is not None else np.full((N.nx, tt.size), np.nan)
+            # a diverged NLP iterate (non-finite start, integration failure) gives NaN, status -1
+            status, nfev, xs, x_end = -1, 0, np.full((N.nx, tt.size), np.nan), np.full(N.nx, np.nan)
+            if np.all(np.isfinite(x)) and np.isfinite(dt) and dt > 0:
+                res = propagate_adaptive(f, x, (t0, t0 + dt), method=method, rtol=rtol, atol=rtol * scale)
+                status, nfev = res.status, res.nfev
+                if res.status >= 0 and res.sol is not None and res.t.size > 1:
+                    xs, x_end = res.sol(tt), res.x[:, -1].copy()
+                else:
+                    status = -1
             out.append({"phase": pn, "segment": i, "t": tt, "x": xs, "x_start": x.copy(),
-                        "x_end": res.x[:, -1].copy(), "x_start_own": x0_own, "controls": ctl,
-                        "nfev": res.nfev, "status": res.status})
-            x = res.x[:, -1].copy()
+                        "x_end": x_end, "x_start_own": x0_own, "controls": ctl,
+                        "nfev": nfev, "status": status})
+            x = x_end.copy()
             t0 += dt
         t_phase0 = t0
         prev_names = spec.state_names

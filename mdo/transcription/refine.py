@@ -20,6 +20,7 @@ class RefinementReport:
     final_errors: list = field(default_factory=list)  # (phase, name, value, target, error)
     violations: list = field(default_factory=list)  # (phase, name, kind, bound, worst, abs, rel)
     final_state: dict = field(default_factory=dict)  # {phase: {state: value}}
+    failed: list = field(default_factory=list)  # (phase, segment, 'own' | 'flown'): propagation failed
     nfev: int = 0
 
     @property
@@ -35,6 +36,8 @@ class RefinementReport:
         lines.append(f"  max scaled defect {self.max_scaled_defect:.3g}")
         for ph, name, val, tgt, err in self.final_errors:
             lines.append(f"  final {ph}.{name}: {val:.9g} (target {tgt:.9g}, error {err:.3g})")
+        for ph, seg, kind in self.failed:
+            lines.append(f"  {ph} segment {seg}: the {kind} propagation failed (values are NaN)")
         for ph, name, kind, b, worst, a, r in self.violations:
             lines.append(f"  {ph}.{name} {kind} bound {b:.6g} violated: worst {worst:.6g} "
                          f"(by {a:.3g}, {100 * r:.3g} %)")
@@ -73,6 +76,7 @@ def refine(traj, guess, method="DOP853", rtol=1e-9, samples_per_segment=50) -> R
     params = guess.get("parameters")
     own = simulate(traj, guess, method, rtol, 2, chain=False)
     rep.nfev += sum(s["nfev"] for s in own)
+    rep.failed += [(s["phase"], s["segment"], "own") for s in own if s["status"] < 0]
     # defects: end of each segment vs the start of the next (within and across linked phases)
     for a, b in zip(own[:-1], own[1:]):
         pa, pb = traj.phases[a["phase"]], traj.phases[b["phase"]]
@@ -86,6 +90,7 @@ def refine(traj, guess, method="DOP853", rtol=1e-9, samples_per_segment=50) -> R
             rep.defects.append((b["phase"], b["segment"], s.name, float(dfc), float(dfc / (s.defect_ref or s.ref))))
     flown = simulate(traj, guess, method, rtol, samples_per_segment, chain=True)
     rep.nfev += sum(s["nfev"] for s in flown)
+    rep.failed += [(s["phase"], s["segment"], "flown") for s in flown if s["status"] < 0]
     for pn, ph in traj.phases.items():
         segs = [s for s in flown if s["phase"] == pn]
         spec = ph.spec
