@@ -54,7 +54,9 @@ def test_a_diverging_segment_is_reported_not_raised():
     assert ("p0", 1, "own") in rep.failed
     assert "propagation failed" in rep.summary()
     # defects into and out of the failed segment are NaN, not numbers that look fine
-    assert np.isnan([d[3] for d in rep.defects if d[1] in (1, 2)]).all()
+    d = {(seg, st): val for _, seg, st, val, _ in rep.defects}
+    assert np.isnan(d[(1, "v")]) and np.isfinite(d[(1, "x")])
+    assert np.isnan([d[(2, st)] for st in "xyv"]).all()
     # the flown path starts segment 1 from segment 0's end and is unaffected
     assert not any(kind == "flown" for _, _, kind in rep.failed)
     assert np.isfinite(rep.final_state["p0"]["x"])
