@@ -6,9 +6,11 @@ nodes each, states r, lon, lat, v, gamma, chi, m; controls alpha and throttle
 v = 7377.9 m/s (the value consistent with WGS-84 + J2-J4, physics-models.md
 section 7), gamma = 0. Objective: propellant m_p = m0 - m_final.
 
-Table I bounds are applied to the segment initial-state design variables, and
-as path constraints at the path points for altitude (an ODE output, both
-phases) and for the phase-1 speed (`strict_phase1_speed=False` drops the latter,
+Table I bounds are applied to the segment initial-state design variables, to
+the final mass (m >= m_dry at burnout), as path constraints at the path points
+for altitude (an ODE output, both phases), and over the whole path for the
+phase-1 speed, by one constraint per interval between path points on the
+speed's dense-output maximum (`strict_phase1_speed=False` drops the latter,
 leaving v <= 1000 m/s on the segment initial states only; physics-models.md
 section 6). The refinement checks every state bound along the flown path.
 """
@@ -53,7 +55,8 @@ PHASES = {
 }
 
 
-def _phase(name, cfg, steps, npath, method, interp, strict_speed, v_f, fd_in_compute, speed_enforce):
+def _phase(name, cfg, steps, npath, method, interp, strict_speed, v_f, fd_in_compute, speed_enforce,
+           altitude_enforce):
     ph = Phase(SpaceplaneODE, {"mode": cfg["mode"]}, num_segments=cfg["nseg"], num_control_nodes=5,
                steps_per_segment=steps, method=method, control_interp=interp, num_path_points=npath,
                fd_in_compute=fd_in_compute)
@@ -73,7 +76,8 @@ def _phase(name, cfg, steps, npath, method, interp, strict_speed, v_f, fd_in_com
         ph.add_parameter("F_vac", 4.0e6, units="N")
         ph.add_parameter("Isp", 450.0, units="s")
         ph.add_parameter("A_e", 7.0, units="m**2")
-    ph.add_path_constraint("h", lower=hb[0], upper=hb[1], ref=1e3)
+    ph.add_path_constraint("h", lower=hb[0], upper=hb[1], ref=1e3,
+                           enforce=altitude_enforce if name == "airbreathing" else "points")
     if name == "airbreathing" and strict_speed:
         # the rocket phase's speed bounds are far from active; its segment initial states carry
         # them and the refinement checks them along the flown path
@@ -85,17 +89,32 @@ def _phase(name, cfg, steps, npath, method, interp, strict_speed, v_f, fd_in_com
 
 def build_ascent(transcription="multiple", steps=(20, 15), num_path_points=(11, 6), method="rk4",
                  control_interp="pchip", strict_phase1_speed=True, v_f=V_F, h_f=H_F, objective_ref=1e3,
-                 fd_in_compute=False, bounds_as_constraints=True, speed_enforce="points"):
-    """The ascent Trajectory (not yet set up)."""
+                 fd_in_compute=False, bounds_as_constraints=True, speed_enforce="intervals",
+                 altitude_enforce="points"):
+    """The ascent Trajectory (not yet set up).
+
+    speed_enforce, altitude_enforce: how the phase-1 path constraints on v and h are enforced
+    (Phase.add_path_constraint). The optimum rides v = 1000 m/s at the end of phase 1: checked
+    at the path points only, SLSQP pushed the speed past it between them (1003.8 m/s from a
+    5.2 deg start) and spent hundreds of iterations trading those hidden peaks; over the
+    intervals between path points the bound holds along the path. The 30 km ceiling is not
+    active at the optimum (phase 1 ends near 28 km); over intervals it also made the first,
+    wild SLSQP steps from the (5.2, 20) deg start end in an infeasible point, so it stays at
+    the path points and the refinement reports it along the flown path.
+    """
     traj = Trajectory(transcription=transcription, bounds_as_constraints=bounds_as_constraints)
     for (name, cfg), st, npp in zip(PHASES.items(), steps, num_path_points):
         traj.add_phase(name, _phase(name, cfg, st, npp, method, control_interp, strict_phase1_speed, v_f,
-                                    fd_in_compute, speed_enforce))
+                                    fd_in_compute, speed_enforce, altitude_enforce))
     traj.link_phases("airbreathing", "rocket")
     rk = traj.phases["rocket"]
     rk.add_boundary_constraint("h", loc="final", equals=h_f, ref=1e3)
     rk.add_boundary_constraint("v", loc="final", equals=v_f, ref=10.0)
     rk.add_boundary_constraint("gamma", loc="final", equals=0.0, ref=0.01)
+    # the mass bound of Table I holds at the end too: the segment-state bounds stop at the last
+    # segment's start, and without this a start at phase-2 alpha 19 deg converged to m_p = 201.2 t,
+    # 4.7 t below the dry mass at burnout
+    rk.add_boundary_constraint("m", loc="final", lower=M_DRY, ref=objective_ref)
     # ref 1e3 kg: the optimum lies in a long, nearly flat valley (trajectory shapes that differ by
     # less than a kilogram of propellant). SLSQP starts from an identity Hessian, so its tangential
     # steps scale with the objective gradient: with ref 1e4 they were ten times too short and it
@@ -105,7 +124,20 @@ def build_ascent(transcription="multiple", steps=(20, 15), num_path_points=(11, 
     return traj
 
 
-def build_problem(transcription="multiple", driver=True, maxiter=300, tol=1e-5, **kw):
+def build_problem(transcription="multiple", driver=True, maxiter=300, tol=1e-3, **kw):
+    """The ascent Problem with an SLSQP driver.
+
+    tol 1e-3 (SLSQP's test on |df| and on the scaled constraint violations): 1 kg of
+    propellant at objective_ref 1e3 kg, and violations of 1 m in final altitude, 1e-2 m/s in
+    final speed, 6e-4 deg in final flight-path angle, 1 m / 1e-2 m/s / 1e-5 rad / 0.1 kg in
+    the defects. That is finer than the transcription itself: the refined m_p differs from
+    the NLP's by 1-5 kg and the refined final altitude by 10-20 m (RK4 error). At 1e-5 (10 g)
+    SLSQP kept going along directions on which only that discretisation error changes the
+    objective -- the boundary between two rocket segments flown at minimum throttle and zero
+    alpha moves without changing the trajectory -- gaining grams per iteration while each
+    long tangential step re-opened the defects by 1e-3: 600-1000 iterations from the default
+    start and the iteration limit from (5, 21) deg, against 43-266 iterations at 1e-3.
+    """
     traj = build_ascent(transcription, **kw)
     prob = om.Problem(model=traj, reports=False)
     if driver:
@@ -116,20 +148,22 @@ def build_problem(transcription="multiple", driver=True, maxiter=300, tol=1e-5, 
     return prob, traj
 
 
-def heuristic_laws(v_f=V_F, h_f=H_F):
-    """DESIGN.md section 5: phase 1 alpha 5 deg, throttle 1; phase 2 alpha 20 deg, throttle 1."""
+def heuristic_laws(v_f=V_F, h_f=H_F, alpha=(5 * DEG, 20 * DEG)):
+    """DESIGN.md section 5: phase 1 alpha 5 deg, throttle 1; phase 2 alpha 20 deg, throttle 1
+    (alpha: the two phases' angles of attack, rad)."""
     return {
-        "airbreathing": PhaseLaw({"alpha": 5 * DEG, "throttle": 1.0}, max_duration=400.0),
-        "rocket": PhaseLaw({"alpha": 20 * DEG, "throttle": 1.0}, max_duration=2000.0,
+        "airbreathing": PhaseLaw({"alpha": float(alpha[0]), "throttle": 1.0}, max_duration=400.0),
+        "rocket": PhaseLaw({"alpha": float(alpha[1]), "throttle": 1.0}, max_duration=2000.0,
                            events=[Event("v = v_f", lambda t, x, v: v["v"] - v_f, 1.0)]),
     }
 
 
-def solve(prob, traj, guess=None, refine_method="DOP853"):
-    """Heuristic start (unless a guess is given), SLSQP, refinement. Returns a result dict."""
+def solve(prob, traj, guess=None, refine_method="DOP853", laws=None):
+    """Heuristic start (from `laws`, default heuristic_laws(), unless a guess is given), SLSQP,
+    refinement. Returns a result dict."""
     t0 = time.perf_counter()
     if guess is None:
-        hr = heuristic_guess(traj, heuristic_laws(), INITIAL)
+        hr = heuristic_guess(traj, laws or heuristic_laws(), INITIAL)
         guess = hr.guess
     if traj.transcription == "multiple":
         guess = single_to_multiple(traj, guess)

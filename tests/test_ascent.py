@@ -125,10 +125,8 @@ def test_check_totals_on_a_coarse_ascent():
     assert _worst(ana, fd) < 1e-5
 
 
-@pytest.mark.slow
-def test_ascent_from_the_heuristic_start_converges_and_refines():
-    prob, traj = A.build_problem("multiple", maxiter=600)
-    res = A.solve(prob, traj)
+def _assert_accepted(res):
+    """The acceptance of the refined solution: final conditions and every bound along the flown path."""
     assert res["success"]
     rep = res["report"]
     errs = {name: err for _, name, _, _, err in rep.final_errors}
@@ -138,8 +136,29 @@ def test_ascent_from_the_heuristic_start_converges_and_refines():
     state_names = {"r", "lon", "lat", "v", "gamma", "chi", "m"}
     worst_state = max((v[6] for v in rep.violations if v[1] in state_names), default=0.0)
     assert worst_state < 1e-3
+    # the path constraints (phase-1 altitude, speed) and the final mass bound as well
+    assert rep.max_relative_violation < 1e-3
     # physics-models.md section 6: with v <= 1000 m/s in phase 1, m_p is 196-198 t with credible models
     assert 185e3 < res["m_p_refined"] < 205e3
+
+
+@pytest.mark.slow
+def test_ascent_from_the_heuristic_start_converges_and_refines():
+    prob, traj = A.build_problem("multiple", maxiter=1000)
+    _assert_accepted(A.solve(prob, traj))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("alphas", [(4.8, 20.5), (5.0, 19.0)])
+def test_nearby_heuristic_starts_reach_the_same_optimum(alphas):
+    """Checked at the path points only, the phase-1 speed peaked at 1003.8 m/s between them from
+    (5.2, 20) deg and the solve hit the iteration limit from (4.8, 20.5); from (5, 19) it ended
+    at 201.2 t with a burnout mass below the dry mass. The reference is the default start's
+    optimum, 196 250 kg (the slow test above): within 0.5 %."""
+    prob, traj = A.build_problem("multiple", maxiter=1000)
+    res = A.solve(prob, traj, laws=A.heuristic_laws(alpha=(alphas[0] * DEG, alphas[1] * DEG)))
+    _assert_accepted(res)
+    assert res["m_p_refined"] == pytest.approx(196.25e3, rel=5e-3)
 
 
 def test_time_history_spans_both_phases(start, tmp_path):
