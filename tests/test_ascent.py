@@ -51,23 +51,43 @@ def test_mapping_closes_every_defect_and_objective_is_propellant(start):
     np.testing.assert_allclose(h, r - WGS84_A, rtol=0, atol=50.0)  # near-equatorial: h ~ r - a
 
 
+def _infeasibility(prob):
+    worst = 0.0
+    for k, v in prob.driver.get_constraint_values(driver_scaling=False).items():
+        m = prob.driver._cons[k]
+        if m["equals"] is not None:
+            worst = max(worst, np.max(np.abs(v - m["equals"]) * m["total_scaler"]))
+    return worst
+
+
 def test_a_few_slsqp_iterations_reduce_the_infeasibility(start):
     prob, traj, hr = start
     set_guess(prob, traj, single_to_multiple(traj, hr.guess))
     prob.run_model()
-
-    def infeas():
-        worst = 0.0
-        for k, v in prob.driver.get_constraint_values(driver_scaling=False).items():
-            m = prob.driver._cons[k]
-            if m["equals"] is not None:
-                worst = max(worst, np.max(np.abs(v - m["equals"]) * m["total_scaler"]))
-        return worst
-
-    before = infeas()
+    before = _infeasibility(prob)
     prob.run_driver()
     assert np.isfinite(prob.get_val("objective.J")[0])
-    assert infeas() < 0.5 * before
+    assert _infeasibility(prob) < 0.5 * before
+
+
+def test_a_few_slsqp_iterations_from_a_perturbed_start(start):
+    """The fast version of the slow perturbed-start solve: the start and the first iterations."""
+    prob, traj, _ = start
+    hr = heuristic_guess(traj, A.heuristic_laws(alpha=(4.8 * DEG, 20.5 * DEG)), A.INITIAL)
+    np.testing.assert_allclose(hr.guess["phases"]["rocket"]["controls"]["alpha"], 20.5 * DEG)
+    set_guess(prob, traj, single_to_multiple(traj, hr.guess))
+    prob.run_model()
+    # the heuristic stops phase 1 on v = 1000 m/s (adaptive; the RK4 re-propagation lands within
+    # 0.1 m/s) with the speed still rising: the last interval's maximum is its end value; and no
+    # interval maximum is below its end points
+    vmax = prob.get_val("airbreathing.propagate.path_max:v").reshape(2, -1)
+    vp = prob.get_val("airbreathing.propagate.path:states:v").reshape(2, -1)
+    assert vp[-1, -1] == pytest.approx(1000.0, abs=0.1)
+    assert vmax[-1, -1] == pytest.approx(vp[-1, -1], rel=1e-12)
+    assert np.all(vmax >= np.maximum(vp[:, :-1], vp[:, 1:]) - 1e-9)
+    before = _infeasibility(prob)
+    prob.run_driver()
+    assert _infeasibility(prob) < 0.5 * before
 
 
 def test_single_shooting_batch_equals_run_model_and_never_raises():
