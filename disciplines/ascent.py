@@ -134,9 +134,10 @@ def build_problem(transcription="multiple", driver=True, maxiter=300, tol=1e-3, 
     the NLP's by 1-5 kg and the refined final altitude by 10-20 m (RK4 error). At 1e-5 (10 g)
     SLSQP kept going along directions on which only that discretisation error changes the
     objective -- the boundary between two rocket segments flown at minimum throttle and zero
-    alpha moves without changing the trajectory -- gaining grams per iteration while each
-    long tangential step re-opened the defects by 1e-3: 600-1000 iterations from the default
-    start and the iteration limit from (5, 21) deg, against 43-266 iterations at 1e-3.
+    alpha moves without changing the trajectory -- gaining ~6 g per iteration while each long
+    tangential step re-opened the defects (to 3e-3 scaled): the default start ran into a
+    1000-iteration limit. At 1e-3 it takes 87 iterations, and 43-266 from the perturbed
+    starts of tests/test_ascent.py's sweep.
     """
     traj = build_ascent(transcription, **kw)
     prob = om.Problem(model=traj, reports=False)
