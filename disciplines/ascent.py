@@ -136,8 +136,8 @@ def build_problem(transcription="multiple", driver=True, maxiter=300, tol=1e-3, 
     objective -- the boundary between two rocket segments flown at minimum throttle and zero
     alpha moves without changing the trajectory -- gaining ~6 g per iteration while each long
     tangential step re-opened the defects (to 3e-3 scaled): the default start ran into a
-    1000-iteration limit. At 1e-3 it takes 87 iterations, and 43-266 from the perturbed
-    starts of tests/test_ascent.py's sweep.
+    1000-iteration limit. At 1e-3 it takes 87 iterations, and 43-266 from six perturbed
+    starts (phase-1/phase-2 alpha 4.5-5.5 / 19-21 deg).
     """
     traj = build_ascent(transcription, **kw)
     prob = om.Problem(model=traj, reports=False)
