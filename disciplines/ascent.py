@@ -112,8 +112,8 @@ def build_ascent(transcription="multiple", steps=(20, 15), num_path_points=(11, 
     rk.add_boundary_constraint("v", loc="final", equals=v_f, ref=10.0)
     rk.add_boundary_constraint("gamma", loc="final", equals=0.0, ref=0.01)
     # the mass bound of Table I holds at the end too: the segment-state bounds stop at the last
-    # segment's start, and without this a start at phase-2 alpha 19 deg converged to m_p = 201.2 t,
-    # 4.7 t below the dry mass at burnout
+    # segment's start, and without this the (5, 19) deg start converged to m_p = 201.2 t with a
+    # burnout mass of 45.8 t, 4.3 t below the dry mass
     rk.add_boundary_constraint("m", loc="final", lower=M_DRY, ref=objective_ref)
     # ref 1e3 kg: the optimum lies in a long, nearly flat valley (trajectory shapes that differ by
     # less than a kilogram of propellant). SLSQP starts from an identity Hessian, so its tangential

@@ -171,10 +171,10 @@ def test_ascent_from_the_heuristic_start_converges_and_refines():
 @pytest.mark.slow
 @pytest.mark.parametrize("alphas", [(4.8, 20.5), (5.0, 19.0)])
 def test_nearby_heuristic_starts_reach_the_same_optimum(alphas):
-    """Checked at the path points only, the phase-1 speed peaked at 1003.8 m/s between them from
-    (5.2, 20) deg and the solve hit the iteration limit from (4.8, 20.5); from (5, 19) it ended
-    at 201.2 t with a burnout mass below the dry mass. The reference is the default start's
-    optimum, 196 250 kg (the slow test above): within 0.5 %."""
+    """With the speed bound at the path points only and SLSQP at tol 1e-5, the solve hit the
+    iteration limit from both starts, the phase-1 speed peaking at 1003.6 m/s between the path
+    points from (4.8, 20.5) deg; from (5, 19) it stopped at 196.5 t. The reference is the
+    default start's optimum, 196 250 kg (the slow test above): within 0.5 %."""
     prob, traj = A.build_problem("multiple", maxiter=1000)
     res = A.solve(prob, traj, laws=A.heuristic_laws(alpha=(alphas[0] * DEG, alphas[1] * DEG)))
     _assert_accepted(res)
