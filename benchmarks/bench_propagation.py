@@ -15,6 +15,8 @@ The last line is one JSON object.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import logging
 import sys
@@ -66,7 +68,8 @@ def _nlp_eval_jac_ms(fd_in_compute, repeats=10):
     prob, traj = A.build_problem("multiple", maxiter=3, fd_in_compute=fd_in_compute)
     hr = heuristic_guess(traj, A.heuristic_laws(), A.INITIAL)
     set_guess(prob, traj, single_to_multiple(traj, hr.guess))
-    prob.run_driver()  # sets up the driver's functions and computes the coloring
+    with contextlib.redirect_stdout(io.StringIO()):  # the 3-iteration run's "Iteration limit reached"
+        prob.run_driver()  # sets up the driver's functions and computes the coloring
     drv = prob.driver
     vals = drv.get_design_var_values()
     x = np.concatenate([np.ravel(vals[name]) for name in drv._dvlist])

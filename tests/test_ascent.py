@@ -5,7 +5,7 @@ import pytest
 
 from disciplines import ascent as A
 from disciplines.environment import WGS84_A
-from mdo.transcription.guess import get_guess, set_guess, single_to_multiple
+from mdo.transcription.guess import set_guess, single_to_multiple
 from mdo.transcription.heuristic import heuristic_guess
 
 DEG = np.pi / 180

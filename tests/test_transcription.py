@@ -7,7 +7,7 @@ from hypothesis import given, settings, strategies as st
 
 from brachistochrone_ode import BrachistochroneODE
 from mdo.errors import InputError
-from mdo.transcription.guess import get_guess, set_guess, single_to_multiple
+from mdo.transcription.guess import set_guess, single_to_multiple
 from mdo.transcription.history import time_history, write_csv
 from mdo.transcription.phase import Phase
 from mdo.transcription.trajectory import Trajectory

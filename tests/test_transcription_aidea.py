@@ -1,5 +1,4 @@
 """The Trajectory's batch protocol drives the AIDEA driver end to end (single shooting)."""
-import numpy as np
 import pytest
 
 from mdo.transcription.guess import set_guess

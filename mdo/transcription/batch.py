@@ -45,7 +45,6 @@ class BatchEvaluator:
         t = self.traj
         base = {}
         single = t.transcription == "single"
-        names = list(t.phases)
         for i, (pn, ph) in enumerate(t.phases.items()):
             spec = ph.spec
             if not single:
@@ -241,7 +240,7 @@ class BatchEvaluator:
                 ev_all[abs_rel] = np.array(ev.abs_output(abs_rel), dtype=float).reshape(n, -1)
             return ev_all
         for lanes, pvals in groups:
-            res = N.path_outputs(XP[..., lanes], UP[..., lanes], pvals, [])
+            N.path_outputs(XP[..., lanes], UP[..., lanes], pvals, [])  # leaves the outputs in the evaluator
             ev = N.cache.get(len(lanes) * N.nseg * N.npath)
             for abs_rel in ev.abs_outputs:
                 arr = ev_all.setdefault(abs_rel, np.empty((n, N.nseg * N.npath)))

@@ -160,9 +160,7 @@ class Trajectory(om.Group):
 
         links = []
         for kind, a, b, var, sp in items:
-            pb = self.phases[b]
             nseg_a = self.phases[a].spec.num_segments
-            nc = self.phases[a].spec.num_control_nodes
             lname = f"{a}__{b}:{var}"
             if kind == "state":
                 if single:
