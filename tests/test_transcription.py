@@ -324,21 +324,24 @@ def test_interval_constraint_holds_between_path_points_where_points_do_not():
     assert fine_min["intervals"] > 4.9 - 1e-4  # the flown path keeps to the floor
 
 
-@pytest.mark.parametrize("mode", ["multiple", "single"])
-def test_check_totals_with_interval_constraints(mode):
+def _dip_problem_at_guess(mode):
+    """The dip problem with interval constraints, run at its guess."""
     p, traj = _dip_problem("intervals", mode=mode, extra=True)
     g = _dip_guess()
     set_guess(p, traj, single_to_multiple(traj, g) if mode == "multiple" else g)
     p.run_model()
+    return p, traj
+
+
+@pytest.mark.parametrize("mode", ["multiple", "single"])
+def test_check_totals_with_interval_constraints(mode):
+    p, traj = _dip_problem_at_guess(mode)
     assert _check_totals(p) < 2e-6
 
 
 @pytest.mark.parametrize("mode", ["multiple", "single"])
 def test_batch_evaluation_of_interval_constraints_equals_run_model(mode):
-    p, traj = _dip_problem("intervals", mode=mode, extra=True)
-    g = _dip_guess()
-    set_guess(p, traj, single_to_multiple(traj, g) if mode == "multiple" else g)
-    p.run_model()
+    p, traj = _dip_problem_at_guess(mode)
     dvs = p.driver.get_design_var_values(driver_scaling=False)
     rng = np.random.default_rng(11)
     batch = {k: np.tile(np.asarray(v).ravel(), (3, 1)) for k, v in dvs.items()}
