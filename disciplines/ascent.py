@@ -29,7 +29,7 @@ from mdo.propagation.adaptive import Event
 from mdo.transcription.guess import get_guess, set_guess, single_to_multiple
 from mdo.transcription.heuristic import PhaseLaw, heuristic_guess
 from mdo.transcription.phase import Phase
-from mdo.transcription.refine import refine
+from mdo.transcription.refine import certify, refine
 from mdo.transcription.trajectory import Trajectory
 
 _log = logging.getLogger(__name__)
@@ -157,6 +157,41 @@ def heuristic_laws(v_f=V_F, h_f=H_F, alpha=(5 * DEG, 20 * DEG)):
         "rocket": PhaseLaw({"alpha": float(alpha[1]), "throttle": 1.0}, max_duration=2000.0,
                            events=[Event("v = v_f", lambda t, x, v: v["v"] - v_f, 1.0)]),
     }
+
+
+#: The certification of a refined solution (the transcription issue's acceptance): final-condition
+#: errors and the largest relative bound violation along the flown path.
+FINAL_TOLERANCES = {"final:h": 50.0, "final:v": 0.5, "final:gamma": 0.01 * DEG}
+MAX_VIOLATION = 1e-3
+
+
+def solve_certified(laws=None, steps=(20, 15), max_rounds=3, growth=1.5, **build_kw):
+    """solve() until the refinement certifies the solution (FINAL_TOLERANCES, MAX_VIOLATION).
+
+    A solution the adaptive re-propagation does not certify is mostly the fixed-step grid's
+    error (a start that converges to long segments leaves 60 m of RK4 error in the final
+    altitude at 20/15 steps). Each further round multiplies every phase's steps per segment
+    by `growth` (rounded up to a multiple of its path intervals) and re-solves from the last
+    solution, which is grid-independent (segment
+    states, control nodes, durations). Returns the last round's result with 'rounds':
+    [(steps, reasons not certified)] and 'certified'.
+    """
+    rounds, guess, res = [], None, None
+    for _ in range(max_rounds):
+        prob, traj = build_problem("multiple", steps=steps, **build_kw)
+        res = solve(prob, traj, guess=guess, laws=laws)
+        reasons = certify(res["report"], FINAL_TOLERANCES, MAX_VIOLATION) if res["success"] else \
+            ["the NLP did not converge"]
+        rounds.append((steps, reasons))
+        if not reasons:
+            break
+        _log.info("steps %s not certified: %s", steps, "; ".join(reasons))
+        guess = res["solution"]
+        # path points sit on step boundaries: keep the steps a multiple of the path intervals
+        npp = build_kw.get("num_path_points", (11, 6))
+        steps = tuple(int(np.ceil(n * growth / (p - 1))) * (p - 1) for n, p in zip(steps, npp))
+    res.update(rounds=rounds, certified=not rounds[-1][1])
+    return res
 
 
 def solve(prob, traj, guess=None, refine_method="DOP853", laws=None):

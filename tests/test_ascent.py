@@ -181,6 +181,28 @@ def test_nearby_heuristic_starts_reach_the_same_optimum(alphas):
     assert res["m_p_refined"] == pytest.approx(196.25e3, rel=5e-3)
 
 
+def test_certification_rounds_grow_the_grid_and_carry_the_solution():
+    """The small version of the next test: two SLSQP iterations never converge, so every round
+    is refused and the next one runs on the grown grid (steps a multiple of the path intervals)."""
+    res = A.solve_certified(max_rounds=2, maxiter=2)
+    assert [steps for steps, _ in res["rounds"]] == [(20, 15), (30, 25)]
+    assert all(why == ["the NLP did not converge"] for _, why in res["rounds"])
+    assert not res["certified"]
+    assert np.isfinite(res["m_p_nlp"]) and res["report"].final_state["rocket"]["m"] > 0
+
+
+@pytest.mark.slow
+def test_an_uncertified_solution_is_re_solved_on_a_finer_grid():
+    """From (5.3, 20.3) deg SLSQP converges to long segments whose RK4 error at 20/15 steps leaves
+    62.6 m in the refined final altitude; one more round at 30/25 steps certifies it."""
+    res = A.solve_certified(laws=A.heuristic_laws(alpha=(5.3 * DEG, 20.3 * DEG)), maxiter=1000)
+    (first, why), *later = res["rounds"]
+    assert first == (20, 15) and any(r.startswith("rocket.final:h") for r in why)
+    assert res["certified"] and later and later[-1][1] == []
+    _assert_accepted(res)
+    assert res["m_p_refined"] == pytest.approx(196.25e3, rel=5e-3)
+
+
 def test_time_history_spans_both_phases(start, tmp_path):
     from mdo.transcription.history import time_history, write_csv
     prob, traj, hr = start

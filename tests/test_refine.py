@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from mdo.transcription.guess import single_to_multiple
-from mdo.transcription.refine import refine
+from mdo.transcription.refine import certify, refine
 from brachistochrone_ode import brachistochrone, initial_guess
 
 
@@ -60,3 +60,25 @@ def test_a_diverging_segment_is_reported_not_raised():
     # the flown path starts segment 1 from segment 0's end and is unaffected
     assert not any(kind == "flown" for _, _, kind in rep.failed)
     assert np.isfinite(rep.final_state["p0"]["x"])
+
+
+def test_certify_names_what_fails_against_the_tolerances():
+    p, traj = brachistochrone("multiple", nseg=3, steps=40, driver=False)
+    g = _guess(traj)
+    rep = refine(traj, g)
+    err_x = abs(rep.final_state["p0"]["x"] - 10.0)  # the chain ends where the random guess flew it
+    assert err_x > 1e-3
+    assert certify(rep, {"final:x": 1.01 * err_x}, 1e-3) == []
+    assert certify(rep, {"p0.final:x": 1.01 * err_x}, 1e-3) == []  # the phase-qualified name
+    (reason,) = certify(rep, {"final:x": 0.99 * err_x}, 1e-3)
+    assert reason.startswith("p0.final:x")
+    # a bound the flown path crosses by 0.5 m: certified only if that much is accepted
+    xmax = max(np.max(g["phases"]["p0"]["states"]["x"]), rep.final_state["p0"]["x"])
+    traj.phases["p0"].spec.states[0].upper = xmax - 0.5
+    rep = refine(traj, g)
+    rel = 0.5 / max(abs(xmax - 0.5), traj.phases["p0"].spec.states[0].ref)
+    assert certify(rep, {}, 0.99 * rel) and "p0.x upper bound" in certify(rep, {}, 0.99 * rel)[0]
+    assert certify(rep, {}, 1.01 * rel) == []
+    # a failed propagation is never certified
+    g["phases"]["p0"]["states"]["v"][1] = np.nan
+    assert any("propagation failed" in r for r in certify(refine(traj, g), {}, np.inf))

@@ -46,6 +46,27 @@ class RefinementReport:
         return "\n".join(lines)
 
 
+def certify(report: RefinementReport, final_tolerances: dict, max_violation: float) -> list[str]:
+    """Why the refined solution is not certified; an empty list when it is.
+
+    final_tolerances: {name: tolerance} on |error| of the boundary equalities, the name as
+    the report gives it ('final:h') or with its phase ('rocket.final:h'); equalities not named
+    are not checked. max_violation: the largest relative bound violation accepted along the
+    flown path (states, path constraints, boundary inequalities). A failed propagation is never
+    certified.
+    """
+    reasons = [f"{ph} segment {seg}: the {kind} propagation failed" for ph, seg, kind in report.failed]
+    for ph, name, val, target, err in report.final_errors:
+        tol = final_tolerances.get(f"{ph}.{name}", final_tolerances.get(name))
+        if tol is not None and not abs(err) <= tol:
+            reasons.append(f"{ph}.{name}: error {err:.4g} exceeds {tol:.4g}")
+    for ph, name, kind, bound, worst, _, rel in report.violations:
+        if not rel <= max_violation:
+            reasons.append(f"{ph}.{name} {kind} bound {bound:.6g}: worst {worst:.6g} ({100 * rel:.3g} % > "
+                           f"{100 * max_violation:.3g} %)")
+    return reasons
+
+
 def _ode_values(ph, x, u, params, names):
     N = ph.numerics
     spec = ph.spec
