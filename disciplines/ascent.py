@@ -165,23 +165,29 @@ FINAL_TOLERANCES = {"final:h": 50.0, "final:v": 0.5, "final:gamma": 0.01 * DEG}
 MAX_VIOLATION = 1e-3
 
 
-def solve_certified(laws=None, steps=(20, 15), max_rounds=3, growth=1.5, **build_kw):
-    """solve() until the refinement certifies the solution (FINAL_TOLERANCES, MAX_VIOLATION).
+def solve_certified(laws=None, steps=(20, 15), max_rounds=3, growth=1.5, final_tolerances=None,
+                    max_violation=MAX_VIOLATION, **build_kw):
+    """solve() until the refinement certifies the solution (final_tolerances, default
+    FINAL_TOLERANCES, and max_violation).
 
     A solution the adaptive re-propagation does not certify is mostly the fixed-step grid's
     error (a start that converges to long segments leaves 60 m of RK4 error in the final
     altitude at 20/15 steps). Each further round multiplies every phase's steps per segment
     by `growth` (rounded up to a multiple of its path intervals) and re-solves from the last
     solution, which is grid-independent (segment
-    states, control nodes, durations). Returns the last round's result with 'rounds':
+    states, control nodes, durations). An NLP that does not converge ends the rounds: a finer
+    grid does not mend a diverged iterate. Returns the last round's result with 'rounds':
     [(steps, reasons not certified)] and 'certified'.
     """
+    tolerances = FINAL_TOLERANCES if final_tolerances is None else final_tolerances
     rounds, guess, res = [], None, None
     for _ in range(max_rounds):
         prob, traj = build_problem("multiple", steps=steps, **build_kw)
         res = solve(prob, traj, guess=guess, laws=laws)
-        reasons = certify(res["report"], FINAL_TOLERANCES, MAX_VIOLATION) if res["success"] else \
-            ["the NLP did not converge"]
+        if not res["success"]:
+            rounds.append((steps, ["the NLP did not converge"]))
+            break
+        reasons = certify(res["report"], tolerances, max_violation)
         rounds.append((steps, reasons))
         if not reasons:
             break

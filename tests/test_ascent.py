@@ -181,14 +181,18 @@ def test_nearby_heuristic_starts_reach_the_same_optimum(alphas):
     assert res["m_p_refined"] == pytest.approx(196.25e3, rel=5e-3)
 
 
-def test_certification_rounds_grow_the_grid_and_carry_the_solution():
-    """The small version of the next test: two SLSQP iterations never converge, so every round
-    is refused and the next one runs on the grown grid (steps a multiple of the path intervals)."""
-    res = A.solve_certified(max_rounds=2, maxiter=2)
+def test_certification_rounds_grow_the_grid_and_stop_at_a_failed_nlp():
+    """The small version of the next test. A final-altitude tolerance no grid meets (1 mm):
+    the converged solution is refused and re-solved, warm-started, on the grown grid (steps a
+    multiple of the path intervals). Two SLSQP iterations never converge: no further round."""
+    res = A.solve_certified(max_rounds=2, final_tolerances={"final:h": 1e-3}, maxiter=1000)
     assert [steps for steps, _ in res["rounds"]] == [(20, 15), (30, 25)]
-    assert all(why == ["the NLP did not converge"] for _, why in res["rounds"])
+    assert all(len(why) == 1 and why[0].startswith("rocket.final:h") for _, why in res["rounds"])
     assert not res["certified"]
-    assert np.isfinite(res["m_p_nlp"]) and res["report"].final_state["rocket"]["m"] > 0
+    # the warm start: the second round needs far fewer evaluations than the first solve (166)
+    assert res["model_evals"] < 60
+    res = A.solve_certified(max_rounds=3, maxiter=2)
+    assert res["rounds"] == [((20, 15), ["the NLP did not converge"])] and not res["certified"]
 
 
 @pytest.mark.slow
