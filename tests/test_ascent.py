@@ -196,13 +196,13 @@ def test_certification_rounds_grow_the_grid_and_stop_at_a_failed_nlp():
 
 
 @pytest.mark.slow
-def test_an_uncertified_solution_is_re_solved_on_a_finer_grid():
-    """From (5.3, 20.3) deg SLSQP converges to long segments whose RK4 error at 20/15 steps leaves
-    62.6 m in the refined final altitude; one more round at 30/25 steps certifies it."""
-    res = A.solve_certified(laws=A.heuristic_laws(alpha=(5.3 * DEG, 20.3 * DEG)), maxiter=1000)
-    (first, why), *later = res["rounds"]
-    assert first == (20, 15) and any(r.startswith("rocket.final:h") for r in why)
-    assert res["certified"] and later and later[-1][1] == []
+@pytest.mark.parametrize("alphas", [(5.3, 20.3), (5.4, 20.7)])
+def test_harder_starts_are_certified(alphas):
+    """With central differences across pchip's kink at control nodes on their bounds, (5.4, 20.7)
+    deg diverged in the first SLSQP iterations and (5.3, 20.3) converged to long segments whose
+    RK4 error needed a second, finer round (62.6 m in final altitude at 20/15 steps)."""
+    res = A.solve_certified(laws=A.heuristic_laws(alpha=(alphas[0] * DEG, alphas[1] * DEG)), maxiter=1000)
+    assert res["certified"], res["rounds"]
     _assert_accepted(res)
     assert res["m_p_refined"] == pytest.approx(196.25e3, rel=5e-3)
 

@@ -376,3 +376,35 @@ def test_bad_enforce_is_an_input_error():
     ph = _phase(num_segments=2)
     with pytest.raises(InputError, match="enforce must be one of"):
         ph.add_path_constraint("v", upper=1.0, enforce="everywhere")
+
+
+def test_control_node_on_a_bound_gets_the_one_sided_derivative_into_the_bounds():
+    """pchip is not differentiable in a node resting on its bound next to a flat neighbour and a
+    sloped one: the one-sided derivatives differ by percents, and the optimiser can only move the
+    node inwards. The propagation Jacobian gives the inward one (checked against a much smaller
+    one-sided step); a node off its bound keeps the central difference."""
+    p, traj = _dip_problem("points", driver=False)
+    N = traj.phases["p0"].numerics
+    pv = N.param_values()
+    top = np.pi * 0.99
+    z = np.array([0.0, 10.0, 0.5, top, top, 1.5, 0.8])  # x0, theta nodes (two on the bound), dt
+    _, J, _ = N.ms_jacobian(z[None, :], pv)
+    col = 3 + 1  # the second node: on the bound, between a flat and a sloped neighbour
+
+    def f(zz):
+        return N.ms_eval_lanes(zz[None, :], pv)[0]
+
+    d = 1e-7
+    e = np.zeros_like(z)
+    e[col] = d
+    backward = (f(z) - f(z - e)) / d
+    forward = (f(z + e) - f(z)) / d
+    scale = np.abs(backward).max()
+    assert np.abs(forward - backward).max() > 1e-2 * scale  # the kink is real
+    np.testing.assert_allclose(J[0][:, col], backward, rtol=0, atol=1e-4 * scale)
+    # a node inside its bounds: the central difference, as a small central step gives it
+    inside = 3 + 2
+    e = np.zeros_like(z)
+    e[inside] = 1e-6
+    central = (f(z + e) - f(z - e)) / 2e-6
+    np.testing.assert_allclose(J[0][:, inside], central, rtol=0, atol=1e-5 * np.abs(central).max())

@@ -36,6 +36,11 @@ def _rate_units(meta):
 _FD_MIN_REL = 1e-3
 
 
+#: One-sided differences that disagree by more than this (relative to the larger) mark a kink:
+#: a smooth function's differ by O(h) ~ 1e-6, pchip's kink in a node at a bound by percents.
+_KINK_REL = 1e-3
+
+
 def fd_steps(rel, value, ref):
     """Central-difference steps: rel times the variable's natural scale, its ref.
 
@@ -410,6 +415,47 @@ class PhaseNumerics:
         sc.append(self.spec.duration_ref)
         return np.asarray(sc, dtype=float)
 
+    def _control_sides(self, z, h, ncols_before, per_control):
+        """+1 / -1 where a control node sits within a step of its lower / upper bound (0 elsewhere).
+
+        pchip's slopes switch rule where two secants change sign, so the interpolant is not
+        differentiable in a node that rests on a bound next to a flat neighbour: a central
+        difference there averages the two one-sided slopes (3-6 % off in the ascent), while the
+        optimiser can only move the node inwards. Those nodes get the one-sided difference into
+        the bounds. z, h: (..., nz); the controls occupy per_control columns each after
+        ncols_before.
+        """
+        side = np.zeros(z.shape)
+        if self.spec.control_interp != "pchip":
+            return side
+        for j, c in enumerate(self.spec.controls):
+            cols = slice(ncols_before + j * per_control, ncols_before + (j + 1) * per_control)
+            zc, hc = z[..., cols], h[..., cols]
+            sc = side[..., cols]
+            if c.lower is not None:
+                sc[zc - hc <= c.lower] = 1.0
+            if c.upper is not None:
+                sc[zc + hc >= c.upper] = -1.0
+        return side
+
+    @staticmethod
+    def _differences(y0, yp, ym, h, side):
+        """Central differences; one-sided into the bounds (side +1: forward, -1: backward) where
+        the two one-sided differences disagree, that is at a kink. Where they agree the function
+        is smooth there and the central difference is the more accurate.
+        y0 (..., ny); yp, ym (..., nz, ny); h, side (..., nz)."""
+        h = h[..., None]
+        central = (yp - ym) / (2.0 * h)
+        if not side.any():
+            return central
+        with np.errstate(invalid="ignore"):
+            fwd = (yp - y0[..., None, :]) / h
+            bwd = (y0[..., None, :] - ym) / h
+            size = np.maximum(np.abs(fwd).max(axis=-1), np.abs(bwd).max(axis=-1))
+            kink = np.abs(fwd - bwd).max(axis=-1) > _KINK_REL * size
+        s = np.where(kink, side, 0.0)[..., None]
+        return np.where(s > 0, fwd, np.where(s < 0, bwd, central))
+
     def ms_jacobian(self, z, pvals, param_derivs=()):
         """Central differences of every segment, all perturbed copies in one batch.
 
@@ -426,7 +472,8 @@ class PhaseNumerics:
         Y = self.ms_eval_lanes(Zall, pvals, raw=True)
         y0 = Y[:nseg]
         Yp = Y[nseg:].reshape(nseg, nz, 2, -1)
-        J = ((Yp[:, :, 0] - Yp[:, :, 1]) / (2.0 * h[:, :, None])).transpose(0, 2, 1)
+        side = self._control_sides(z, h, self.nx, self.nc)
+        J = self._differences(y0, Yp[:, :, 0], Yp[:, :, 1], h, side).transpose(0, 2, 1)
         Jp = self._param_jacobian(lambda pv: self.ms_eval_lanes(z, pv, raw=True), pvals, param_derivs)
         Jp = {k: self.reduce_jacobian(y0, v) for k, v in Jp.items()}
         return self.reduce_lanes(y0), self.reduce_jacobian(y0, J), Jp
@@ -488,7 +535,8 @@ class PhaseNumerics:
         Zall = np.concatenate([z[None, :], z[None, :] + eye, z[None, :] - eye], axis=0)
         Y = self.ss_eval_lanes(Zall, pvals, raw=True)
         y0 = Y[:1]
-        J = ((Y[1:nz + 1] - Y[nz + 1:]) / (2.0 * h[:, None])).T
+        side = self._control_sides(z, h, self.nx, self.nseg * self.nc)
+        J = self._differences(y0[0], Y[1:nz + 1], Y[nz + 1:], h, side).T
         Jp = self._param_jacobian(lambda pv: self.ss_eval_lanes(z[None, :], pv, raw=True)[0], pvals,
                                   param_derivs)
         Jp = {k: self.reduce_jacobian(y0, v[None], single=True)[0] for k, v in Jp.items()}
