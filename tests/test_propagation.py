@@ -176,3 +176,16 @@ def test_repeated_record_points_are_all_filled():
     # and the recorded end state is the oscillator's: x = x0 cos 2t + v0/2 sin 2t, to RK4 accuracy
     t = dt
     np.testing.assert_allclose(rec[0, 4], x0[0] * np.cos(2 * t) + 0.5 * x0[1] * np.sin(2 * t), atol=2e-2)
+
+
+@pytest.mark.parametrize("method", ["rk4", "bs3"])
+def test_rates_at_the_step_ends_are_the_rhs_at_the_recorded_states(method):
+    x0 = np.array([[1.0, 0.5], [0.0, 1.0]])
+    dt = np.array([1.0, 2.0])
+    plan = FixedStepPlan(method, 5)
+    rates = np.full((2, 6, 2), np.nan)
+    _, rec = propagate_fixed(_oscillator, x0, dt, plan, rates=rates)
+    np.testing.assert_array_equal(rates[0], rec[1])       # x' = v
+    np.testing.assert_array_equal(rates[1], -4.0 * rec[0])  # v' = -4 x
+    with pytest.raises(InputError, match="segment end"):
+        propagate_fixed(_oscillator, x0, dt, FixedStepPlan("euler", 5), rates=np.empty((2, 6, 2)))

@@ -71,10 +71,12 @@ class FixedStepPlan:
 
 
 def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPlan,
-                    u: np.ndarray | None = None, t0: np.ndarray | float = 0.0):
+                    u: np.ndarray | None = None, t0: np.ndarray | float = 0.0, rates: np.ndarray | None = None):
     """Advance x0 (nx, B) over durations dt (B,) with plan.steps steps.
 
     u: controls at plan.tau, shape (len(tau), nu, B), or None.
+    rates: optional (nx, steps + 1, B) buffer that receives the rate at every step end: each
+    step's first stage is the rate at its start, so only the final end costs an evaluation.
     Returns (x_final (nx, B), x_record (nx, len(plan.record), B)).
     """
     x = np.array(x0, dtype=float, copy=True)
@@ -128,6 +130,8 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
             r = rhs(xi, None if u is None else u[ti], times[ti], ki)
             if r is not ki:
                 ki[...] = r
+        if rates is not None:
+            rates[:, step] = kr[0]
         if fsal and not last:
             # The last stage's input x + sum_j a_sj h k_j is, term for term in the same order,
             # x + sum_j b_j h k_j (that is what FSAL means): the new state is already in xs,
@@ -144,4 +148,9 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
             rec[:, pos] = x
     for n, first in plan._rec_repeats:
         rec[:, n] = rec[:, first]
+    if rates is not None:
+        if plan.tau[-1] != 1.0:
+            raise InputError(f"{plan.tableau.name}: no stage at the segment end, so the end rate's "
+                             "controls are not interpolated", key="method")
+        rates[:, steps] = rhs(x, None if u is None else u[-1], times[-1], tmp)  # tmp: a contiguous buffer
     return x, rec

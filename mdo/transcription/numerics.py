@@ -284,14 +284,16 @@ class PhaseNumerics:
                 upath = up.transpose(1, 0, 2)  # (nu, P, B)
             else:
                 ust, upath = None, np.zeros((0, self.npath, nb))
-            xf, rec = propagate_fixed(rhs, x0, dt, self.plan, ust)
+            want = pvals is not None and self.npeak
+            rates = np.empty((self.nx, self.plan.steps + 1, nb)) if want else None
+            xf, rec = propagate_fixed(rhs, x0, dt, self.plan, ust, rates=rates)
             if self.dense is None:
                 return xf, rec, upath, None
             xpath = rec[:, self.path_steps]
             q = None
-            if pvals is not None and self.npeak:
+            if want:
                 ud = controls[2] if self.nu else np.zeros((self.dense.size, 0, nb))
-                q = self._dense_samples(rec, ud, dt, pvals)
+                q = self._dense_samples(rec, rates, ud, dt, pvals)
         return xf, xpath, upath, q
 
     def _tiled_params(self, pvals, nb, npts):
@@ -302,20 +304,12 @@ class PhaseNumerics:
             out[p.name] = np.tile(v.ravel(), npts) if (p.dynamic and v.size == nb and nb > 1) else v
         return out
 
-    def _dense_samples(self, rec, ud, dt, pvals):
-        """The peaks' knot data from the states at every step end rec (nx, steps + 1, B) and the
-        controls at the dense points ud (F, nu, B): per peak (2, K, B), values V and slopes S per
-        knot spacing (see peaks.py)."""
+    def _dense_samples(self, rec, rates, ud, dt, pvals):
+        """The peaks' knot data from the states rec and rates (nx, steps + 1, B) at every step end
+        (the propagation's own) and the controls at the dense points ud (F, nu, B): per peak
+        (2, K, B), values V and slopes S per knot spacing (see peaks.py)."""
         D = self.dense
-        nx, ns, nb = rec.shape
-        width = ns * nb
-        ev, rhs = self._rhs(width)
-        self.set_params(ev, self._tiled_params(pvals, nb, ns), width)
-        us = np.ascontiguousarray(ud[D.step_points].transpose(1, 0, 2).reshape(self.nu, width))
-        t = (np.arange(ns)[:, None] / (ns - 1) * dt[None, :]).ravel()
-        out = np.empty((nx, width))
-        rates = rhs(np.ascontiguousarray(rec.reshape(nx, width)), us if self.nu else None, t, out)
-        rates = rates.reshape(nx, ns, nb)
+        nb = rec.shape[2]
         h = np.asarray(dt, dtype=float) / D.steps
         xd = outputs = None
         if any(not pk.on_steps for pk in self.peaks):
