@@ -142,38 +142,7 @@ class FastODE:
                              f"{sorted(self._targets)}", key=name) from None
         value = np.asarray(value, dtype=float)
         for d, k, fac, off in targets:
-            d[k] = value if (fac == 1.0 and off == 0.0) else (value + off) * fac
-
-    def input_setter(self, name: str):
-        """A fast setter for one promoted input (avoids the name lookup in the hot loop)."""
-        plain, conv = self.input_slots(name)
-        if not conv and len(plain) == 1:
-            d0, k0 = plain[0]
-
-            def set1(v):
-                d0[k0] = v
-            return set1
-
-        def setn(v):
-            for d, k in plain:
-                d[k] = v
-            for d, k, f, o in conv:
-                d[k] = (v + o) * f
-        return setn
-
-    def input_slots(self, name: str):
-        """(plain, converted) destinations of one promoted input, for callers that write directly.
-
-        plain: [(dict, key)] that take the value as is; converted: [(dict, key, factor, offset)].
-        """
-        try:
-            targets = self._targets[name]
-        except KeyError:
-            raise InputError(f"ODE has no promoted input {name!r}; inputs are "
-                             f"{sorted(self._targets)}", key=name) from None
-        plain = [(d, k) for d, k, f, o in targets if f == 1.0 and o == 0.0]
-        conv = [(d, k, f, o) for d, k, f, o in targets if not (f == 1.0 and o == 0.0)]
-        return plain, conv
+            d[k] = self._convert(value, fac, off)
 
     def output_slot(self, name: str):
         """(dict, key) where a promoted output's latest value lives."""
@@ -240,20 +209,8 @@ class FastODE:
             st.outputs[k] = np.array(comp._outputs[k])
 
     def output(self, name: str) -> np.ndarray:
-        try:
-            d, k = self._out_home[name]
-        except KeyError:
-            raise InputError(f"ODE has no promoted output {name!r}; outputs are "
-                             f"{sorted(self._out_home)}", key=name) from None
+        d, k = self.output_slot(name)
         return d[k]
-
-    def output_getter(self, name: str):
-        try:
-            d, k = self._out_home[name]
-        except KeyError:
-            raise InputError(f"ODE has no promoted output {name!r}; outputs are "
-                             f"{sorted(self._out_home)}", key=name) from None
-        return lambda: d[k]
 
     def abs_output(self, abs_name: str) -> np.ndarray:
         d, k = self.abs_outputs[abs_name]

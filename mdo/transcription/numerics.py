@@ -150,7 +150,7 @@ class PhaseNumerics:
                 raise InputError(f"constraint on {pc.name!r}: not a state, control or ODE output; "
                                  f"choose from {sorted(known)}", key=f"constraints.{pc.name}")
         for s in spec.states:
-            ev2.output_getter(s.rate_source)
+            ev2.output_slot(s.rate_source)
         if spec.duration_lower is not None and spec.duration_lower <= 0:
             raise InputError(f"segment duration lower bound must be positive, got {spec.duration_lower}",
                              key="duration.lower")
