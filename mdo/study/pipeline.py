@@ -1,0 +1,76 @@
+"""First guess -> multiple shooting -> NLP -> refinement -> certification, with grid growth.
+
+A solution the adaptive re-propagation does not certify is mostly the fixed-step grid's error (a start that
+converges to long segments leaves tens of metres of RK4 error in the final altitude). Each further round
+multiplies every phase's steps per segment by the study's `growth` (kept a multiple of its path intervals) and
+re-solves from the last solution, which does not depend on the grid (segment states, control nodes,
+durations). An NLP that does not converge ends the rounds: a finer grid does not mend a diverged iterate.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import time
+
+import numpy as np
+
+from mdo.study.build import build_problem, grown_steps
+from mdo.study.spec import Study
+from mdo.transcription.guess import get_guess, set_guess, single_to_multiple
+from mdo.transcription.refine import certify, refine
+
+_log = logging.getLogger(__name__)
+
+
+def refined_objective(study: Study, report, nlp_value: float) -> float:
+    """The objective on the refined (adaptive) trajectory where it is a state at a phase end."""
+    o = study.objective
+    final = report.final_state.get(o.phase, {})
+    if o.loc == "final" and o.name in final and np.isfinite(final[o.name]):
+        return float(o.scale * final[o.name] + o.offset)
+    return float(nlp_value)
+
+
+def solve_guess(study: Study, guess: dict, reshoot: bool = True, recorder_dir: str | None = None,
+                label: str = "solve") -> dict:
+    """Converge and certify one first guess. Returns a JSON-ready dict (the solution under 'solution',
+    the last refinement report under '_report', not serialised)."""
+    cert = study.certification
+    steps = tuple(ph.steps_per_segment for ph in study.phases.values())
+    t0 = time.perf_counter()
+    rounds, evals, devals = [], 0, 0
+    out = {"certified": False, "success": False, "objective_nlp": None, "objective_refined": None}
+    for k in range(cert.max_rounds):
+        rec = None if recorder_dir is None else os.path.join(recorder_dir, f"{label}_round{k + 1}.sql")
+        prob, traj = build_problem(study, "multiple", steps=steps, recorder=rec)
+        start = single_to_multiple(traj, guess) if (reshoot and k == 0) else guess
+        set_guess(prob, traj, start)
+        t_nlp = time.perf_counter()
+        prob.run_driver()
+        res = prob.driver.result
+        evals += int(getattr(res, "model_evals", 0) or 0)
+        devals += int(getattr(res, "deriv_evals", 0) or 0)
+        sol = get_guess(prob, traj)
+        J = float(np.asarray(prob.get_val("objective.J")).ravel()[0])
+        prob.cleanup()
+        report = refine(traj, sol, method=cert.method, rtol=cert.rtol)
+        reasons = certify(report, cert.final_tolerances, cert.max_violation)
+        if not res.success:
+            reasons = ["the NLP did not converge: " + str(getattr(res, "exit_status", "") or "")] + reasons
+        rounds.append({"steps": list(steps), "nlp_success": bool(res.success), "nlp_s": time.perf_counter() - t_nlp,
+                       "model_evals": int(getattr(res, "model_evals", 0) or 0), "reasons": reasons})
+        out.update(success=bool(res.success), objective_nlp=J,
+                   objective_refined=refined_objective(study, report, J), solution=sol, _report=report,
+                   final_errors={f"{ph}.{name}": float(err) for ph, name, _, _, err in report.final_errors},
+                   max_violation=float(report.max_relative_violation), reasons=reasons)
+        if not res.success or not reasons:
+            break
+        _log.info("%s: steps %s not certified: %s", label, steps, "; ".join(reasons))
+        guess = sol
+        steps = grown_steps(study, steps, cert.growth)
+    out.update(certified=not out["reasons"], rounds=rounds, model_evals=evals, deriv_evals=devals,
+               wall_s=time.perf_counter() - t0)
+    _log.info("%s: %s, objective %.6g (refined %.6g), %d model evaluations, %.1f s", label,
+              "certified" if out["certified"] else "not certified", out["objective_nlp"],
+              out["objective_refined"], evals, out["wall_s"])
+    return out

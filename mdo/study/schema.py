@@ -1,0 +1,411 @@
+"""YAML study -> typed `Study`, validated completely before anything runs.
+
+Every key is documented in docs/study-format.md. Quantities carry their units and are converted, with
+OpenMDAO's unit library, to the units the ODE declares for the variable they set; the ODE of each phase is
+imported and set up once (one node) to learn those units and its variable names. An ODE class may declare
+the physical domain of its inputs as a class attribute `input_domain = {name: (low, high)}` (None for an open
+end); bounds, initial values, parameters and control-law values outside it are rejected here.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib
+import os
+
+import numpy as np
+
+from mdo.errors import InputError
+from mdo.study.quantities import QuantityError, parse_quantity
+from mdo.study.spec import (AIDEAStudy, CertificationStudy, Constraint, HeuristicStudy, NLPStudy,
+                            Objective, OutputsStudy, PhaseLawStudy, PhaseStudy, RandomStudy, Study,
+                            VarBounds)
+from mdo.study.yamlio import (Context, Section, StudyError, boolean, integer, load_yaml, number, quantity,
+                              text)
+
+from mdo.propagation.tableau import TABLEAUX
+from mdo.transcription.controls import METHODS as INTERPS
+
+METHODS = tuple(TABLEAUX)
+PRESETS = ("maddock2018", "reference", "mp-aidea")
+CERT_METHODS = ("DOP853", "RK45")
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+def load(path: str | os.PathLike) -> Study:
+    """Read and validate a study file; raises StudyError naming the file, line and key."""
+    path = str(path)
+    data, lines = load_yaml(path)
+    ctx = Context(path, lines)
+    root = Section(ctx, data, (), "a mapping of study sections")
+    return _study(root, path)
+
+
+def _study(root: Section, path: str) -> Study:
+    ctx = root.ctx
+    name = root.take("study", text())
+    description = root.take("description", text(), "")
+    for cname, sec_raw in root.sub("constants").data.items():
+        try:
+            ctx.constants[cname] = parse_quantity(sec_raw, ctx.constants)
+        except QuantityError as err:
+            raise ctx.error(("constants", cname), str(err)) from None
+    root.used.add("constants")
+    vehicle = root.sub("vehicle")
+    params_sec = vehicle.sub("parameters")
+    raw_params = dict(params_sec.data)
+    params_sec.used = set(raw_params)
+    vehicle.done()
+
+    phases: dict[str, PhaseStudy] = {}
+    metas = {}
+    for pn, psec in root.items("phases"):
+        phases[pn], metas[pn] = _phase(pn, psec, raw_params)
+    if not phases:
+        raise root.error("phases", "at least one phase expected")
+    parameters = _parameters(params_sec, raw_params, phases, metas)
+    initial = _initial(root.sub("initial", required=True), phases[next(iter(phases))], metas)
+    links = _links(root, phases)
+    bac = root.take("bounds_as_constraints", boolean, True)
+    objective = _objective(root.sub("objective", required=True), phases, metas)
+    heuristic = _heuristic(root.sub("heuristic"), phases, metas) if root.has("heuristic") else None
+    aidea = _aidea(root.sub("aidea")) if root.has("aidea") else None
+    random = _random(root.sub("random")) if root.has("random") else None
+    if heuristic is None and aidea is None and random is None:
+        raise root.error(None, "at least one strategy section expected: heuristic, aidea or random")
+    nlp = _nlp(root.sub("nlp"))
+    cert = _certification(root.sub("certification"), phases, metas)
+    outputs = _outputs(root.sub("outputs"), name)
+    root.done()
+    with open(path, "rb") as fh:
+        digest = hashlib.sha256(fh.read()).hexdigest()
+    return Study(file=path, name=name, description=description, digest=digest, raw=root.data,
+                 parameters=parameters, initial=initial, phases=phases, links=links, bounds_as_constraints=bac,
+                 objective=objective, heuristic=heuristic, aidea=aidea, random=random, nlp=nlp,
+                 certification=cert, outputs=outputs)
+
+
+# --- the ODE ------------------------------------------------------------------------------------------
+class _ODEMeta:
+    def __init__(self, cls, options):
+        from mdo.propagation.fast_ode import FastODE
+
+        ev = FastODE(cls, options, 1)
+        self.inputs = {k: m["units"] for k, m in ev.input_meta.items()}
+        self.outputs = {k: m["units"] for k, m in ev.output_meta.items() if "." not in k}
+        self.domain = dict(getattr(cls, "input_domain", {}) or {})
+
+    def units(self, name):
+        return self.inputs[name] if name in self.inputs else self.outputs.get(name)
+
+    def knows(self, name):
+        return name in self.inputs or name in self.outputs
+
+
+def _import_ode(sec: Section, key: str, raw: str):
+    if not isinstance(raw, str) or raw.count(":") != 1:
+        raise sec.error(key, f"an import path 'package.module:Class' expected, found {raw!r}")
+    mod, _, cls = raw.partition(":")
+    try:
+        obj = getattr(importlib.import_module(mod), cls)
+    except ImportError as err:
+        raise sec.error(key, f"the ODE module {mod!r} does not import: {err}") from None
+    except AttributeError:
+        raise sec.error(key, f"module {mod!r} has no {cls!r}") from None
+    return obj
+
+
+def _in_domain(sec, key, meta: _ODEMeta, name, value, what):
+    lo, hi = meta.domain.get(name, (None, None))
+    if value is None:
+        return
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        rng = f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+        raise sec.error(key, f"{what} {value:g} {meta.units(name) or ''} of {name!r} is physically impossible "
+                             f"for the model: its domain is {rng}")
+
+
+def _bounds(sec: Section, name: str, units, meta, *, ref_default=1.0, defect_ref=False, positive=False):
+    lo = sec.take("lower", quantity(units, 0.0 if positive else None, strict_lower=positive), None)
+    hi = sec.take("upper", quantity(units, 0.0 if positive else None, strict_lower=positive), None)
+    ref = sec.take("ref", quantity(units, 0.0, strict_lower=True), ref_default)
+    dref = sec.take("defect_ref", quantity(units, 0.0, strict_lower=True), None) if defect_ref else None
+    if lo is not None and hi is not None and lo > hi:
+        raise sec.error("lower", f"lower bound {lo:g} exceeds upper bound {hi:g} ({units or 'no units'})")
+    if meta is not None:
+        _in_domain(sec, "lower", meta, name, lo, "lower bound")
+        _in_domain(sec, "upper", meta, name, hi, "upper bound")
+    sec.done()
+    return VarBounds(name, units, lo, hi, ref, dref)
+
+
+def _phase(pn: str, sec: Section, raw_params: dict):
+    cls = sec.take("ode", _import_ode)
+    opts_sec = sec.sub("ode_options")
+    options = dict(opts_sec.data)
+    opts_sec.used = set(options)
+    try:
+        meta = _ODEMeta(cls, options)
+    except InputError as err:
+        raise sec.error("ode", f"the ODE could not be set up with these options: {err}") from None
+    except Exception as err:  # a missing FMU, a bad option: the model's own message
+        raise sec.error("ode", f"the ODE could not be set up: {type(err).__name__}: {err}") from None
+    nseg = sec.take("segments", integer(1))
+    nc = sec.take("control_nodes", integer(2), 3)
+    steps = sec.take("steps_per_segment", integer(1), 10)
+    npath = sec.take("path_points", integer(2), steps + 1)
+    if steps % (npath - 1):
+        raise sec.error("path_points", f"path points must sit on step boundaries: steps_per_segment ({steps}) "
+                                       f"a multiple of path_points - 1 ({npath - 1}) expected")
+    method = sec.take("method", text(METHODS), "rk4")
+    interp = sec.take("control_interp", text(INTERPS), "pchip")
+    states = []
+    for name, s in sec.items("states"):
+        if name not in meta.inputs:
+            raise s.error(None, f"state {name!r} is not an input of the ODE; its inputs are {sorted(meta.inputs)}")
+        states.append(_bounds(s, name, meta.inputs[name], meta, defect_ref=True))
+    if not states:
+        raise sec.error("states", "at least one state expected")
+    controls = []
+    for name, c in sec.items("controls"):
+        if name not in meta.inputs:
+            raise c.error(None, f"control {name!r} is not an input of the ODE; its inputs are {sorted(meta.inputs)}")
+        controls.append(_bounds(c, name, meta.inputs[name], meta))
+    duration = _bounds(sec.sub("segment_duration", required=True), "duration", "s", None, positive=True)
+    if duration.lower is None or duration.upper is None:
+        raise sec.error("segment_duration", "lower and upper segment durations expected")
+    plist = sec.take("parameters", None, None)
+    if plist is None:
+        plist = [p for p in raw_params if p in meta.inputs]
+    elif not isinstance(plist, list) or any(p not in raw_params for p in plist):
+        raise sec.error("parameters", f"a list of vehicle parameters expected (known: {sorted(raw_params)}), "
+                                      f"found {plist!r}")
+    for p in plist:
+        if p not in meta.inputs:
+            raise sec.error("parameters", f"parameter {p!r} is not an input of the ODE")
+    path_cons = [_constraint(c, name, meta, enforce=True) for name, c in sec.items("path_constraints")]
+    validity = [_constraint(c, name, meta) for name, c in sec.items("validity")]
+    boundary = []
+    for loc in ("initial", "final"):
+        for name, c in sec.items(f"{loc}_constraints"):
+            boundary.append(_constraint(c, name, meta, loc=loc, equals=True))
+    sec.done()
+    ph = PhaseStudy(pn, sec.data["ode"], cls, options, nseg, nc, steps, npath, method, interp, states, controls,
+                    duration, plist, path_cons, boundary, validity)
+    return ph, meta
+
+
+def _constraint(sec: Section, name, meta: _ODEMeta, enforce=False, loc=None, equals=False):
+    if not meta.knows(name):
+        raise sec.error(None, f"{name!r} is neither an input nor an output of the ODE; outputs are "
+                              f"{sorted(meta.outputs)}")
+    units = meta.units(name)
+    lo = sec.take("lower", quantity(units), None)
+    hi = sec.take("upper", quantity(units), None)
+    eq = sec.take("equals", quantity(units), None) if equals else None
+    ref = sec.take("ref", quantity(units, 0.0, strict_lower=True), 1.0)
+    how = sec.take("enforce", text(("points", "intervals")), "points") if enforce else "points"
+    if lo is None and hi is None and eq is None:
+        raise sec.error(None, "lower, upper" + (" or equals" if equals else "") + " expected")
+    if lo is not None and hi is not None and lo > hi:
+        raise sec.error("lower", f"lower bound {lo:g} exceeds upper bound {hi:g} ({units or 'no units'})")
+    sec.done()
+    return Constraint(name, units, lo, hi, eq, ref, how, loc)
+
+
+def _parameters(sec: Section, raw: dict, phases, metas):
+    out = {}
+    for p, value in raw.items():
+        users = [pn for pn, ph in phases.items() if p in ph.parameters]
+        if not users:
+            raise sec.error(p, f"vehicle parameter {p!r} is an input of no phase's ODE")
+        meta = metas[users[0]]
+        units = meta.inputs[p]
+        v = quantity(units)(sec, p, value)
+        _in_domain(sec, p, meta, p, v, "value")
+        out[p] = (v, units)
+    return out
+
+
+def _initial(sec: Section, first: PhaseStudy, metas):
+    meta = metas[first.name]
+    out = {}
+    for s in first.states:
+        out[s.name] = sec.take(s.name, quantity(s.units))
+        _in_domain(sec, s.name, meta, s.name, out[s.name], "initial value")
+    sec.done()
+    return out
+
+
+def _links(root: Section, phases):
+    raw = root.take("links", None, None)
+    names = list(phases)
+    if raw is None:
+        return list(zip(names[:-1], names[1:]))
+    if not isinstance(raw, list):
+        raise root.error("links", f"a list of [phase, next phase] pairs expected, found {raw!r}")
+    out = []
+    for i, pair in enumerate(raw):
+        if not (isinstance(pair, list) and len(pair) == 2 and all(p in phases for p in pair)):
+            raise root.ctx.error(("links", i), f"a pair of phase names from {names} expected, found {pair!r}")
+        out.append(tuple(pair))
+    return out
+
+
+def _objective(sec: Section, phases, metas):
+    pn = sec.take("phase", text(tuple(phases)))
+    name = sec.take("name", text())
+    meta = metas[pn]
+    if not meta.knows(name):
+        raise sec.error("name", f"{name!r} is neither a state nor an output of phase {pn!r}'s ODE")
+    units = meta.units(name)
+    loc = sec.take("loc", text(("initial", "final")), "final")
+    scale = sec.take("scale", number(), 1.0)
+    offset = sec.take("offset", quantity(units), 0.0)
+    ref = sec.take("ref", quantity(units, 0.0, strict_lower=True), 1.0)
+    label = sec.take("label", text(), f"{pn}.{loc}.{name}")
+    sec.done()
+    return Objective(pn, name, loc, scale, offset, ref, label, units)
+
+
+def _heuristic(sec: Section, phases, metas):
+    laws = {}
+    for pn, law in sec.items("laws"):
+        if pn not in phases:
+            raise law.error(None, f"no phase {pn!r}; phases are {list(phases)}")
+        ph, meta = phases[pn], metas[pn]
+        ctl = {}
+        csec = law.sub("controls", required=True)
+        for c in ph.controls:
+            raw = csec.take(c.name)
+            if isinstance(raw, dict):
+                lsec = Section(csec.ctx, raw, csec.path + (c.name,))
+                v0 = lsec.take("start", quantity(c.units))
+                rate = lsec.take("rate", quantity(f"{c.units}/s" if c.units else "1/s"))
+                lsec.done()
+                ctl[c.name] = (v0, rate)
+                _in_domain(csec, c.name, meta, c.name, v0, "control-law value")
+            else:
+                ctl[c.name] = quantity(c.units)(csec, c.name, raw)
+                _in_domain(csec, c.name, meta, c.name, ctl[c.name], "control-law value")
+        csec.done()
+        maxd = law.take("max_duration", quantity("s", 0.0, strict_lower=True))
+        stops = []
+        ssec = law.sub("stop_when")
+        for var, cond in ssec.data.items():
+            ssec.used.add(var)
+            if not meta.knows(var):
+                raise ssec.error(var, f"{var!r} is neither a state nor an output of phase {pn!r}'s ODE")
+            if not isinstance(cond, str) or cond.strip()[:2] not in (">=", "<="):
+                raise ssec.error(var, f"a condition '>= value' or '<= value' expected, found {cond!r}")
+            op = cond.strip()[:2]
+            stops.append((var, op, quantity(meta.units(var))(ssec, var, cond.strip()[2:].strip())))
+        law.done()
+        laws[pn] = PhaseLawStudy(ctl, maxd, stops)
+    missing = [pn for pn in phases if pn not in laws]
+    if missing:
+        raise sec.error("laws", f"a control law for every phase expected; missing {missing}")
+    sec.done()
+    return HeuristicStudy(laws)
+
+
+def _aidea(sec: Section):
+    a = AIDEAStudy(
+        runs=sec.take("runs", integer(1), 10), seed=sec.take("seed", integer(0), 1),
+        max_evals=sec.take("max_evals", integer(1), 120_000), preset=sec.take("preset", text(PRESETS), "maddock2018"),
+        n_c=sec.take("n_c", integer(1), 3), penalty_weight=sec.take("penalty_weight", number(0.0), 1000.0),
+        continuity_weight=sec.take("continuity_weight", number(0.0), None))
+    osec = sec.sub("options")
+    opts = dict(osec.data)
+    osec.used = set(opts)
+    if opts:
+        from mdo.optimize.options import AIDEAOptions
+
+        try:
+            AIDEAOptions.from_any(dict(opts, max_evals=a.max_evals), a.preset).resolved(10)
+        except InputError as err:
+            raise sec.error(f"options.{err.key}" if err.key else "options", str(err).split(": ", 1)[-1]) from None
+        except TypeError as err:
+            raise sec.error("options", str(err)) from None
+    a.options = opts
+    sec.done()
+    return a
+
+
+def _random(sec: Section):
+    r = RandomStudy(runs=sec.take("runs", integer(1), 20), seed=sec.take("seed", integer(0), 1000))
+    sec.done()
+    return r
+
+
+def _nlp(sec: Section):
+    n = NLPStudy(optimizer=sec.take("optimizer", text(("SLSQP",)), "SLSQP"),
+                 maxiter=sec.take("maxiter", integer(1), 300),
+                 tol=sec.take("tol", number(0.0, strict_lower=True), 1e-3))
+    sec.done()
+    return n
+
+
+def _certification(sec: Section, phases, metas):
+    tols = {}
+    tsec = sec.sub("final_tolerances")
+    last = list(phases)[-1]
+    for name, raw in tsec.data.items():
+        tsec.used.add(name)
+        pn, _, var = name.rpartition(".")
+        pn = pn or last
+        if pn not in phases or not metas[pn].knows(var):
+            raise tsec.error(name, f"a state or output of phase {pn!r} expected, found {var!r}")
+        tols[f"{pn}.final:{var}"] = quantity(metas[pn].units(var), 0.0, strict_lower=True)(tsec, name, raw)
+    c = CertificationStudy(
+        final_tolerances=tols, max_violation=sec.take("max_violation", number(0.0), 1e-3),
+        max_rounds=sec.take("max_rounds", integer(1), 3),
+        growth=sec.take("growth", number(1.0, strict_lower=True), 1.5),
+        method=sec.take("method", text(CERT_METHODS), "DOP853"),
+        rtol=sec.take("rtol", number(0.0, strict_lower=True), 1e-9))
+    sec.done()
+    return c
+
+
+def _outputs(sec: Section, name: str):
+    figs = sec.take("figures", None, ["png", "svg"])
+    if not isinstance(figs, list) or any(f not in FIGURE_FORMATS for f in figs):
+        raise sec.error("figures", f"a list of formats from {FIGURE_FORMATS} expected, found {figs!r}")
+    o = OutputsStudy(dir=sec.take("dir", text(), os.path.join("results", name)), figures=tuple(figs),
+                     n2=sec.take("n2", boolean, True), recorder=sec.take("recorder", boolean, True),
+                     history_points=sec.take("history_points", integer(2), 20))
+    sec.done()
+    return o
+
+
+def describe(study: Study) -> str:
+    """The resolved study as text (`mdo check`)."""
+    lines = [f"study {study.name}: {study.description}".rstrip(": "), f"  file {study.file} (sha256 {study.digest[:12]})"]
+    for p, (v, u) in study.parameters.items():
+        lines.append(f"  parameter {p} = {v:g} {u or ''}")
+    lines.append("  initial: " + ", ".join(f"{k}={v:g}" for k, v in study.initial.items()))
+    for ph in study.phases.values():
+        lines.append(f"  phase {ph.name}: {ph.ode} {ph.ode_options}, {ph.segments} segments x {ph.control_nodes} "
+                     f"nodes, {ph.steps_per_segment} {ph.method} steps, {ph.path_points} path points")
+        for v in ph.states + ph.controls:
+            lines.append(f"    {v.name}: [{_fmt(v.lower)}, {_fmt(v.upper)}] {v.units or ''} (ref {v.ref:g})")
+        lines.append(f"    segment duration: [{ph.duration.lower:g}, {ph.duration.upper:g}] s")
+        for c in ph.path_constraints + ph.boundary_constraints:
+            where = c.loc or f"path ({c.enforce})"
+            lines.append(f"    constraint {c.name} {where}: lower {_fmt(c.lower)} upper {_fmt(c.upper)} "
+                         f"equals {_fmt(c.equals)} {c.units or ''}")
+    o = study.objective
+    lines.append(f"  objective {o.label}: {o.scale:g} * {o.phase}.{o.loc}.{o.name} + {o.offset:g} {o.units or ''}")
+    lines.append(f"  strategies: {', '.join(study.strategies)}")
+    if study.aidea:
+        a = study.aidea
+        lines.append(f"    aidea: {a.runs} runs from seed {a.seed}, {a.max_evals} evaluations, preset {a.preset}, "
+                     f"N_C {a.n_c}")
+    if study.random:
+        lines.append(f"    random: {study.random.runs} runs from seed {study.random.seed}")
+    lines.append(f"  nlp: {study.nlp.optimizer}, maxiter {study.nlp.maxiter}, tol {study.nlp.tol:g}")
+    lines.append(f"  outputs: {study.outputs.dir}")
+    return "\n".join(lines)
+
+
+def _fmt(v):
+    return "-" if v is None else (f"{v:g}" if np.isscalar(v) else str(v))

@@ -1,0 +1,149 @@
+"""The typed study: what `mdo.study.schema.load` makes of a YAML file. Every value is in the units of the
+variable it sets (the ODE's own units), so nothing downstream converts units again."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+
+@dataclass
+class VarBounds:
+    name: str
+    units: str | None
+    lower: float | None = None
+    upper: float | None = None
+    ref: float = 1.0
+    defect_ref: float | None = None
+
+
+@dataclass
+class Constraint:
+    name: str
+    units: str | None
+    lower: float | None = None
+    upper: float | None = None
+    equals: float | None = None
+    ref: float = 1.0
+    enforce: str = "points"
+    loc: str | None = None  # boundary constraints: 'initial' | 'final'
+
+
+@dataclass
+class PhaseStudy:
+    name: str
+    ode: str  # "module:Class"
+    ode_class: type
+    ode_options: dict
+    segments: int
+    control_nodes: int
+    steps_per_segment: int
+    path_points: int
+    method: str
+    control_interp: str
+    states: list[VarBounds]
+    controls: list[VarBounds]
+    duration: VarBounds
+    parameters: list[str]
+    path_constraints: list[Constraint]
+    boundary_constraints: list[Constraint]
+    validity: list[Constraint]
+
+
+@dataclass
+class PhaseLawStudy:
+    controls: dict[str, float | tuple[float, float]]  # value, or (value at phase start, rate per s)
+    max_duration: float
+    stop_when: list[tuple[str, str, float]]  # (variable, '>=' | '<=', value)
+
+
+@dataclass
+class HeuristicStudy:
+    laws: dict[str, PhaseLawStudy]
+
+
+@dataclass
+class AIDEAStudy:
+    runs: int = 10
+    seed: int = 1
+    max_evals: int = 120_000
+    preset: str = "maddock2018"
+    n_c: int = 3
+    penalty_weight: float = 1000.0
+    continuity_weight: float | None = None
+    options: dict = field(default_factory=dict)
+
+
+@dataclass
+class RandomStudy:
+    runs: int = 20
+    seed: int = 1000
+
+
+@dataclass
+class NLPStudy:
+    optimizer: str = "SLSQP"
+    maxiter: int = 300
+    tol: float = 1e-3
+
+
+@dataclass
+class CertificationStudy:
+    final_tolerances: dict[str, float]
+    max_violation: float = 1e-3
+    max_rounds: int = 3
+    growth: float = 1.5
+    method: str = "DOP853"
+    rtol: float = 1e-9
+
+
+@dataclass
+class OutputsStudy:
+    dir: str
+    figures: tuple[str, ...] = ("png", "svg")
+    n2: bool = True
+    recorder: bool = True
+    history_points: int = 20
+
+
+@dataclass
+class Objective:
+    phase: str
+    name: str
+    loc: str = "final"
+    scale: float = 1.0
+    offset: float = 0.0
+    ref: float = 1.0
+    label: str = "objective"
+    units: str | None = None
+
+
+@dataclass
+class Study:
+    file: str
+    name: str
+    description: str
+    digest: str  # sha256 of the file's bytes
+    raw: dict  # the YAML as read
+    parameters: dict[str, tuple[float, str | None]]
+    initial: dict[str, float]
+    phases: dict[str, PhaseStudy]
+    links: list[tuple[str, str]]
+    bounds_as_constraints: bool
+    objective: Objective
+    heuristic: HeuristicStudy | None
+    aidea: AIDEAStudy | None
+    random: RandomStudy | None
+    nlp: NLPStudy
+    certification: CertificationStudy
+    outputs: OutputsStudy
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def strategies(self) -> list[str]:
+        return [s for s in ("heuristic", "aidea", "random") if getattr(self, s) is not None]
+
+    def build(self, mode: str = "multiple", steps: tuple[int, ...] | None = None, driver: bool = True):
+        """(om.Problem set up, Trajectory) in "multiple" or "single" shooting; see mdo.study.build."""
+        from mdo.study.build import build_problem
+
+        return build_problem(self, mode, steps=steps, driver=driver)

@@ -1,0 +1,110 @@
+"""Where first guesses come from: the heuristic control laws, an AIDEA run, or a uniform random point.
+
+Each strategy returns `FirstGuesses`: the guesses (the guess dict of mdo.transcription.guess), what each one
+is (a label and, for AIDEA, its cluster), and the model evaluations and wall time the strategy spent.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mdo.propagation.adaptive import Event
+from mdo.study.build import build_problem
+from mdo.study.spec import Study
+from mdo.transcription.guess import get_guess
+from mdo.transcription.heuristic import PhaseLaw, heuristic_guess
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass
+class FirstGuesses:
+    strategy: str
+    guesses: list[dict]
+    labels: list[str]
+    evals: int
+    wall_s: float
+    info: dict = field(default_factory=dict)
+
+
+def heuristic_laws(study: Study) -> dict[str, PhaseLaw]:
+    laws = {}
+    for pn, law in study.heuristic.laws.items():
+        events = []
+        for var, op, value in law.stop_when:
+            sign = 1.0 if op == ">=" else -1.0
+            events.append(Event(f"{var} {op} {value:g}", lambda t, x, v, _n=var, _b=value: v[_n] - _b, sign))
+        laws[pn] = PhaseLaw(dict(law.controls), max_duration=law.max_duration, events=events)
+    return laws
+
+
+def heuristic(study: Study) -> FirstGuesses:
+    t0 = time.perf_counter()
+    prob, traj = build_problem(study, "multiple", driver=False)
+    params = {p: np.atleast_1d(v) for p, (v, _) in study.parameters.items()}
+    hr = heuristic_guess(traj, heuristic_laws(study), dict(study.initial), parameters=params)
+    return FirstGuesses("heuristic", [hr.guess], ["heuristic"], int(hr.nfev), time.perf_counter() - t0,
+                        {"phases": [{"phase": p["phase"], "duration_s": p["duration"], "event": p["event"]}
+                                    for p in hr.phases]})
+
+
+def _design_vars(prob):
+    """[(name, meta, lower, upper)] of the problem's design variables in model units."""
+    out = []
+    for name, meta in prob.model.get_design_vars(recurse=True, use_prom_ivc=True).items():
+        lo, hi = (np.broadcast_to(np.asarray(meta[k], dtype=float), (meta["size"],)) for k in ("lower", "upper"))
+        sc, ad = meta.get("total_scaler"), meta.get("total_adder")
+        lo, hi = (v / sc if sc is not None else v for v in (lo, hi))
+        lo, hi = (v - ad if ad is not None else v for v in (lo, hi))
+        out.append((name, meta, np.minimum(lo, hi), np.maximum(lo, hi)))
+    return out
+
+
+def _guess_at(prob, traj, study: Study) -> dict:
+    g = get_guess(prob, traj)
+    g["initial"] = dict(study.initial)  # the single-shooting initial state is fixed by the study
+    return g
+
+
+def random_point(study: Study, seed: int) -> FirstGuesses:
+    """A uniform random point in the single-shooting design space (controls and segment durations)."""
+    t0 = time.perf_counter()
+    prob, traj = build_problem(study, "single", driver=False)
+    rng = np.random.default_rng(seed)
+    for name, meta, lo, hi in _design_vars(prob):
+        val = lo + rng.random(lo.shape) * (hi - lo)
+        idx = meta.get("indices")
+        prob.set_val(name, val, indices=None if idx is None else idx.flat())
+    return FirstGuesses("random", [_guess_at(prob, traj, study)], [f"random seed {seed}"], 0,
+                        time.perf_counter() - t0, {"seed": seed})
+
+
+def aidea_run(study: Study, seed: int, progress: bool = True) -> FirstGuesses:
+    """One AIDEA run on the single-shooting penalty problem; the best point of each of the first N_C clusters."""
+    from mdo.optimize.driver import AIDEADriver
+
+    a = study.aidea
+    t0 = time.perf_counter()
+    drv = AIDEADriver(preset=a.preset, max_evals=a.max_evals, seed=seed, penalty_weight=a.penalty_weight,
+                      aidea_options=dict(a.options), progress=progress)
+    if a.continuity_weight is not None and "continuity_weight" in drv.options:
+        drv.options["continuity_weight"] = a.continuity_weight
+    prob, traj = build_problem(study, "single", driver=drv)
+    prob.run_driver()
+    res = drv.aidea_result
+    guesses, labels, clusters = [], [], []
+    for c in drv.clusters[: a.n_c]:
+        drv.set_cluster(c["rank"])
+        guesses.append(_guess_at(prob, traj, study))
+        labels.append(f"cluster {c['rank']}")
+        clusters.append({"rank": int(c["rank"]), "fitness": float(c["fun"]), "size": int(c["size"])})
+    info = {"seed": seed, "best_fitness": float(res.fun), "clusters": clusters,
+            "history": {"nfev": [int(h["nfev"]) for h in res.history],
+                        "best": [float(h["best_ever"]) for h in res.history]},
+            "n_local_searches": int(res.n_local_searches), "n_global_restarts": int(res.n_global_restarts),
+            "message": res.message}
+    prob.cleanup()
+    return FirstGuesses("aidea", guesses, labels, int(res.nfev), time.perf_counter() - t0, info)

@@ -1,0 +1,203 @@
+"""Reading a study's YAML with the line of every key, and the checked access the schema is written in.
+
+Every error about the study is a `StudyError`: one message naming the file, the line and the YAML path of
+the key (`phases.rocket.states.r.lower`), what was expected and what was found.
+"""
+from __future__ import annotations
+
+import difflib
+from typing import Any, Callable
+
+import yaml
+
+from mdo.errors import InputError
+from mdo.study.quantities import QuantityError, parse_quantity
+
+REQUIRED = object()
+
+
+class StudyError(InputError):
+    """A study file that cannot be used (syntax, keys, values, units, references)."""
+
+    def __init__(self, message: str, *, file: str | None = None, line: int | None = None,
+                 key: str | None = None):
+        where = ", ".join(p for p in (file and f"file {file}", line and f"line {line}",
+                                      key and f"key {key}") if p)
+        ValueError.__init__(self, f"{where}: {message}" if where else message)
+        self.file, self.line, self.key = file, line, key
+
+
+def load_yaml(path: str) -> tuple[Any, dict[tuple, int]]:
+    """(data, {key path tuple: line}) of a YAML file; StudyError on unreadable or malformed files."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+    except OSError as err:
+        raise StudyError(f"cannot read the study: {err.strerror}", file=path) from None
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        line = mark.line + 1 if mark is not None else None
+        col = f", column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(err, "problem", None) or str(err)
+        raise StudyError(f"YAML syntax error{col}: {problem}", file=path, line=line) from None
+    if node is None:
+        raise StudyError("the study is empty", file=path)
+    lines: dict[tuple, int] = {}
+    loader = yaml.SafeLoader("")
+    return _value(node, (), lines, loader, path), lines
+
+
+def _value(node, path, lines, loader, file):
+    lines[path] = node.start_mark.line + 1
+    if isinstance(node, yaml.MappingNode):
+        out = {}
+        for knode, vnode in node.value:
+            key = loader.construct_object(knode, deep=True)
+            if not isinstance(key, str):
+                raise StudyError(f"keys are names, found {key!r}", file=file, line=knode.start_mark.line + 1,
+                                 key=".".join(map(str, path)) or None)
+            if key in out:
+                raise StudyError(f"key {key!r} given twice", file=file, line=knode.start_mark.line + 1,
+                                 key=".".join(map(str, path + (key,))))
+            out[key] = _value(vnode, path + (key,), lines, loader, file)
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        return [_value(v, path + (i,), lines, loader, file) for i, v in enumerate(node.value)]
+    return loader.construct_object(node, deep=True)
+
+
+class Context:
+    """The file, its lines and the study's named constants, shared by every Section."""
+
+    def __init__(self, file: str, lines: dict[tuple, int]):
+        self.file = file
+        self.lines = lines
+        self.constants: dict = {}
+
+    def error(self, path: tuple, message: str) -> StudyError:
+        line = None
+        for k in range(len(path), -1, -1):  # the nearest key that has a line
+            line = self.lines.get(tuple(path[:k]))
+            if line is not None:
+                break
+        return StudyError(message, file=self.file, line=line, key=".".join(map(str, path)) or None)
+
+
+class Section:
+    """A mapping of the study at `path`: take() each known key, then done() rejects the rest."""
+
+    def __init__(self, ctx: Context, data: Any, path: tuple, what: str = "a mapping"):
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            raise ctx.error(path, f"{what} expected, found {_kind(data)} {data!r}")
+        self.ctx, self.data, self.path = ctx, data, path
+        self.used: set[str] = set()
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def take(self, key: str, conv: Callable | None = None, default: Any = REQUIRED) -> Any:
+        self.used.add(key)
+        if key not in self.data or self.data[key] is None and default is not REQUIRED:
+            if default is REQUIRED:
+                raise self.ctx.error(self.path + (key,), f"missing key {key!r}"
+                                     + (f" in {'.'.join(map(str, self.path))}" if self.path else ""))
+            return default
+        value = self.data[key]
+        return value if conv is None else conv(self, key, value)
+
+    def sub(self, key: str, what: str = "a mapping", required: bool = False) -> "Section":
+        if required and key not in self.data:
+            self.take(key)
+        self.used.add(key)
+        return Section(self.ctx, self.data.get(key), self.path + (key,), what)
+
+    def items(self, key: str):
+        """(name, Section) for a mapping of named mappings (states, controls, phases)."""
+        sec = self.sub(key)
+        sec.used = set(sec.data)
+        return [(name, Section(self.ctx, v, self.path + (key, name))) for name, v in sec.data.items()]
+
+    def error(self, key: str | None, message: str) -> StudyError:
+        return self.ctx.error(self.path + ((key,) if key is not None else ()), message)
+
+    def done(self) -> None:
+        unknown = [k for k in self.data if k not in self.used]
+        if unknown:
+            k = unknown[0]
+            near = difflib.get_close_matches(k, sorted(self.used), n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else f"; known keys: {', '.join(sorted(self.used))}"
+            raise self.error(k, f"unknown key {k!r}{hint}")
+
+
+def _kind(v) -> str:
+    return {dict: "a mapping", list: "a list", str: "a string", bool: "a boolean", type(None): "nothing"}.get(
+        type(v), type(v).__name__)
+
+
+# --- converters: conv(section, key, raw) -> value ----------------------------------------------------
+def integer(minimum: int | None = None):
+    def conv(sec, key, raw):
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            raise sec.error(key, f"an integer expected, found {_kind(raw)} {raw!r}")
+        if minimum is not None and raw < minimum:
+            raise sec.error(key, f"an integer >= {minimum} expected, found {raw}")
+        return raw
+    return conv
+
+
+def number(lower: float | None = None, upper: float | None = None, strict_lower: bool = False):
+    def conv(sec, key, raw):
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+            try:
+                q = parse_quantity(raw, sec.ctx.constants)
+                value = q.to(None)
+            except QuantityError as err:
+                raise sec.error(key, f"a number expected: {err}") from None
+        else:
+            value = float(raw)
+        _range(sec, key, value, lower, upper, strict_lower, "")
+        return value
+    return conv
+
+
+def quantity(units: str | None, lower: float | None = None, upper: float | None = None,
+             strict_lower: bool = False):
+    """A quantity converted to `units` (a plain number is taken in those units)."""
+    def conv(sec, key, raw):
+        try:
+            value = parse_quantity(raw, sec.ctx.constants).to(units)
+        except QuantityError as err:
+            raise sec.error(key, f"a quantity in units compatible with {units!r} expected: {err}") from None
+        _range(sec, key, value, lower, upper, strict_lower, f" {units}" if units else "")
+        return value
+    return conv
+
+
+def _range(sec, key, value, lower, upper, strict_lower, unit):
+    if lower is not None and (value < lower or (strict_lower and value == lower)):
+        raise sec.error(key, f"a value {'>' if strict_lower else '>='} {lower:g}{unit} expected, "
+                             f"found {value:g}{unit}")
+    if upper is not None and value > upper:
+        raise sec.error(key, f"a value <= {upper:g}{unit} expected, found {value:g}{unit}")
+
+
+def boolean(sec, key, raw):
+    if not isinstance(raw, bool):
+        raise sec.error(key, f"true or false expected, found {_kind(raw)} {raw!r}")
+    return raw
+
+
+def text(choices: tuple | None = None):
+    def conv(sec, key, raw):
+        if not isinstance(raw, str):
+            raise sec.error(key, f"a string expected, found {_kind(raw)} {raw!r}")
+        if choices is not None and raw not in choices:
+            near = difflib.get_close_matches(raw, choices, n=1)
+            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            raise sec.error(key, f"one of {', '.join(map(str, choices))} expected, found {raw!r}{hint}")
+        return raw
+    return conv
