@@ -1,10 +1,25 @@
-"""AIDEA's local search: SciPy SLSQP inside the bounds, with a counted evaluation budget.
+"""AIDEA's local search, with a counted evaluation budget, in three forms.
 
-SLSQP has no evaluation limit, so a wrapper counts every evaluation, including
-those of the finite-difference gradient, stops the solver when the budget ends
-and returns the best point seen. The gradient is a central difference (one-sided,
-second order, at a bound) whose 2*D points go to the objective as one batch, so a
-batched model pays one call per gradient.
+- `slsqp` on a constrained problem (the reference AIDEA hands the problem with its
+  constraints to MATLAB's fmincon/SQP after each contraction, rather than the
+  penalty): SciPy SLSQP on the objective with the constraint vector as SLSQP
+  constraints, both in driver-scaled units. Why not the penalty: the L1 penalty of
+  eq. 5 is not differentiable where a constraint becomes active, so SLSQP on it stops
+  at the first kink ("Inequality constraints incompatible" or a zero step).
+- `slsqp` on an unconstrained objective (no constraint layout given): the same solver
+  on the function itself.
+- `nelder-mead` on the penalty: SciPy's bounded Nelder-Mead, derivative free, for
+  problems whose finite-difference gradients are not usable.
+
+Every evaluation counts, including the finite-difference ones; the search stops
+before a call would exceed `max_evals` (SLSQP has no evaluation limit, so a
+wrapper enforces it) and returns the best point seen, judged by the penalty. The
+gradient is a central difference (second-order one-sided at a bound, first-order
+one-sided where one stencil point fails); the whole stencil -- objective and
+every constraint at 2*D points -- is one call of the evaluator, so a batched model
+pays one call per gradient. A trial point whose evaluation fails (non-finite) is
+shown to SLSQP as the last good point's constraints and a much worse objective,
+so its line search backs off instead of stopping.
 """
 from __future__ import annotations
 
@@ -15,9 +30,12 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import minimize
 
+from mdo.errors import InputError
+
 log = logging.getLogger(__name__)
 
-# SLSQP cannot take inf or NaN; an infeasible point is shown to it as this value.
+METHODS = ("slsqp", "nelder-mead")
+# SLSQP cannot take inf or NaN; an infeasible point of an unconstrained objective is shown as this value.
 _INFEASIBLE = 1e30
 _STEP = np.finfo(float).eps ** (1.0 / 3.0)
 
@@ -29,9 +47,21 @@ class _BudgetSpent(Exception):
 @dataclass
 class LocalSearchResult:
     x: np.ndarray
-    fun: float
+    fun: float  # the penalised value of x (the objective itself when unconstrained)
     nfev: int
     message: str
+    n_calls: int = 0  # calls of the evaluator (a gradient stencil is one call)
+
+
+def method_name(option) -> str | None:
+    """The local-search option as a method name: True -> 'slsqp', False/None -> None; raises InputError."""
+    if option is True:
+        return "slsqp"
+    if option is False or option is None:
+        return None
+    if isinstance(option, str) and option.lower() in METHODS:
+        return option.lower()
+    raise InputError(f"expected one of True, False, {METHODS}, found {option!r}", key="local_search")
 
 
 def fd_points(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -52,54 +82,183 @@ def fd_points(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple[np.n
     return pts, h, scheme
 
 
-def fd_gradient(f0: float, fvals: np.ndarray, h: np.ndarray, scheme: np.ndarray) -> np.ndarray:
-    """Gradient from the stencil values: central, or the second-order one-sided formula."""
+def fd_gradient(f0, fvals, h: np.ndarray, scheme: np.ndarray) -> np.ndarray:
+    """Gradient (D,) or Jacobian (D, m) from the stencil values (2D,) or (2D, m).
+
+    Central, or the second-order one-sided formula at a bound; where a stencil value is
+    non-finite, the first-order difference with the other finite point; zero if none is.
+    """
+    fvals = np.asarray(fvals, dtype=float)
+    f0 = np.asarray(f0, dtype=float)
     a, b = fvals[0::2], fvals[1::2]
-    central = (a - b) / (2 * h)
-    one_sided = scheme * (-3 * f0 + 4 * a - b) / (2 * h)
-    return np.where(scheme == 0, central, one_sided)
+    hh = h.reshape((-1,) + (1,) * (fvals.ndim - 1))
+    sc = scheme.reshape(hh.shape)
+    with np.errstate(invalid="ignore", over="ignore"):
+        central = (a - b) / (2 * hh)
+        one_sided = sc * (-3 * f0 + 4 * a - b) / (2 * hh)
+        g = np.where(sc == 0, central, one_sided)
+        # fall-backs where a point failed: forward/backward differences from the centre
+        step_a = np.where(sc == 0, 1.0, sc) * hh
+        step_b = np.where(sc == 0, -1.0, 2.0 * sc) * hh
+        fa = (a - f0) / step_a
+        fb = (b - f0) / step_b
+    ok_a, ok_b = np.isfinite(a), np.isfinite(b)
+    g = np.where(ok_a & ok_b, g, np.where(ok_a, fa, np.where(ok_b, fb, 0.0)))
+    return np.where(np.isfinite(g), g, 0.0)
 
 
-def local_search(evaluate: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, f0: float,
-                 lower: np.ndarray, upper: np.ndarray, max_evals: int, ftol: float = 1e-6) -> LocalSearchResult:
-    """Run SLSQP from (x0, f0) with at most `max_evals` calls of `evaluate` (rows of points -> values)."""
-    d = x0.size
-    state = {"n": 0, "x": x0.copy(), "f": float(f0), "last_x": x0.copy(), "last_f": float(f0)}
+class _Counted:
+    """Budget, best penalised point, and the last point's values, around an evaluator of rows."""
 
-    def take(points: np.ndarray) -> np.ndarray:
-        if state["n"] + len(points) > max_evals:
+    def __init__(self, evaluate, x0, phi0, max_evals, constrained):
+        self.evaluate = evaluate
+        self.max_evals = int(max_evals)
+        self.constrained = constrained
+        self.n = self.calls = 0
+        self.best_x, self.best_phi = np.array(x0, dtype=float), float(phi0)
+
+    def __call__(self, points: np.ndarray):
+        if self.n + len(points) > self.max_evals:
             raise _BudgetSpent
-        vals = evaluate(points)
-        state["n"] += len(points)
-        k = int(np.argmin(vals))
-        if vals[k] < state["f"]:
-            state["x"], state["f"] = points[k].copy(), float(vals[k])
-        return vals
+        out = self.evaluate(points)
+        self.n += len(points)
+        self.calls += 1
+        if self.constrained:
+            phi, f, g = out
+        else:
+            phi = np.asarray(out, dtype=float).reshape(-1)
+            f, g = phi, np.empty((len(points), 0))
+        phi = np.where(np.isnan(phi), np.inf, phi)
+        k = int(np.argmin(phi))
+        if phi[k] < self.best_phi:
+            self.best_x, self.best_phi = points[k].copy(), float(phi[k])
+        return phi, np.asarray(f, dtype=float).reshape(-1), np.asarray(g, dtype=float).reshape(len(points), -1)
+
+
+def local_search(evaluate: Callable, x0: np.ndarray, f0: float, lower: np.ndarray, upper: np.ndarray,
+                 max_evals: int, ftol: float = 1e-6, method: str = "slsqp", layout=None) -> LocalSearchResult:
+    """Local search from (x0, f0) with at most `max_evals` evaluations.
+
+    evaluate: rows of points (n, D) -> values (n,) when `layout` is None (the function is
+    minimised as it is); with a `PenaltyLayout`, rows -> (phi (n,), f (n,), g (n, m)): the
+    penalised value, the objective and the constraint vector, driver-scaled. f0 is the
+    penalised value at x0. Returns the best point seen, judged by phi.
+    """
+    method = method_name(method) if not isinstance(method, str) else method.lower()
+    if method not in METHODS:
+        raise InputError(f"expected one of {METHODS}, found {method!r}", key="local_search")
+    counted = _Counted(evaluate, x0, f0, max_evals, layout is not None)
+    message = "converged"
+    try:
+        if method == "nelder-mead":
+            message = _nelder_mead(counted, x0, lower, upper, max_evals)
+        elif layout is None or layout.size == 0:
+            message = _slsqp_unconstrained(counted, x0, lower, upper, ftol)
+        else:
+            message = _slsqp_constrained(counted, layout, x0, lower, upper, ftol)
+    except _BudgetSpent:
+        message = "evaluation budget of the local search spent"
+    log.debug("local search (%s): %d evaluations in %d calls, phi %.6g -> %.6g (%s)", method, counted.n,
+              counted.calls, f0, counted.best_phi, message)
+    return LocalSearchResult(counted.best_x, counted.best_phi, counted.n, message, counted.calls)
+
+
+def _slsqp_unconstrained(counted: _Counted, x0, lower, upper, ftol) -> str:
+    d = x0.size
+    last = {"x": x0.copy(), "f": counted.best_phi}
 
     def safe(v):
         return np.where(np.isfinite(v), v, _INFEASIBLE)
 
     def fun(x):
         x = np.clip(x, lower, upper)
-        if np.array_equal(x, state["last_x"]):
-            return float(safe(state["last_f"]))
-        val = float(take(x[None, :])[0])
-        state["last_x"], state["last_f"] = x.copy(), val
-        return float(safe(val))
+        if not np.array_equal(x, last["x"]):
+            last["x"], last["f"] = x.copy(), float(counted(x[None, :])[0][0])
+        return float(safe(last["f"]))
 
     def jac(x):
         x = np.clip(x, lower, upper)
         f_here = fun(x)
         pts, h, scheme = fd_points(x, lower, upper)
         pts = np.clip(pts, lower, upper)
-        return fd_gradient(f_here, safe(take(pts)), h, scheme)
+        return fd_gradient(f_here, safe(counted(pts)[0]), h, scheme)
 
-    message = "converged"
-    try:
-        res = minimize(fun, x0, jac=jac, method="SLSQP", bounds=list(zip(lower, upper)),
-                       options={"ftol": ftol, "maxiter": 100 * max(d, 10)})
-        message = str(res.message)
-    except _BudgetSpent:
-        message = "evaluation budget of the local search spent"
-    log.debug("local search: %d evaluations, f %.6g -> %.6g (%s)", state["n"], f0, state["f"], message)
-    return LocalSearchResult(state["x"], state["f"], state["n"], message)
+    res = minimize(fun, x0, jac=jac, method="SLSQP", bounds=list(zip(lower, upper)),
+                   options={"ftol": ftol, "maxiter": 100 * max(d, 10)})
+    return str(res.message)
+
+
+def _slsqp_constrained(counted: _Counted, layout, x0, lower, upper, ftol) -> str:
+    """SLSQP on f with layout's constraints: ineq rows g - lower >= 0, upper - g >= 0; eq rows g - equals = 0."""
+    d = x0.size
+    eq = layout.is_equality
+    lo_rows = np.flatnonzero(~eq & np.isfinite(layout.lower))
+    hi_rows = np.flatnonzero(~eq & np.isfinite(layout.upper))
+    eq_rows = np.flatnonzero(eq)
+    point = {"x": None}
+    grad = {"x": None}
+    good = {"f": None, "g": None}
+
+    def at(x):
+        x = np.clip(x, lower, upper)
+        if point["x"] is None or not np.array_equal(x, point["x"]):
+            phi, f, g = counted(x[None, :])
+            f, g = float(f[0]), g[0]
+            if np.isfinite(f) and np.all(np.isfinite(g)):
+                good["f"], good["g"] = f, g.copy()
+                shown_f, shown_g = f, g
+            elif good["f"] is not None:  # a failed trial point: a worse copy of the last good one
+                shown_f, shown_g = good["f"] + 1e6 * (1.0 + abs(good["f"])), good["g"]
+            else:
+                shown_f, shown_g = _INFEASIBLE, np.where(np.isfinite(g), g, 0.0)
+            point.update(x=x.copy(), f=f, g=g, shown_f=shown_f, shown_g=shown_g)
+        return point
+
+    def jacobians(x):
+        p = at(x)
+        if grad["x"] is None or not np.array_equal(p["x"], grad["x"]):
+            pts, h, scheme = fd_points(p["x"], lower, upper)
+            pts = np.clip(pts, lower, upper)
+            _, fs, gs = counted(pts)
+            grad.update(x=p["x"].copy(), df=fd_gradient(p["f"], fs, h, scheme),
+                        dg=fd_gradient(p["g"], gs, h, scheme))  # (D,), (D, m)
+        return grad
+
+    def cons_ineq(x):
+        g = at(x)["shown_g"]
+        return np.concatenate([g[lo_rows] - layout.lower[lo_rows], layout.upper[hi_rows] - g[hi_rows]])
+
+    def cons_ineq_jac(x):
+        dg = jacobians(x)["dg"]
+        return np.vstack([dg[:, lo_rows].T, -dg[:, hi_rows].T]) if lo_rows.size + hi_rows.size else \
+            np.empty((0, d))
+
+    def cons_eq(x):
+        return at(x)["shown_g"][eq_rows] - layout.equals[eq_rows]
+
+    constraints = []
+    if lo_rows.size + hi_rows.size:
+        constraints.append({"type": "ineq", "fun": cons_ineq, "jac": cons_ineq_jac})
+    if eq_rows.size:
+        constraints.append({"type": "eq", "fun": cons_eq, "jac": lambda x: jacobians(x)["dg"][:, eq_rows].T})
+    res = minimize(lambda x: float(at(x)["shown_f"]), x0, jac=lambda x: jacobians(x)["df"], method="SLSQP",
+                   bounds=list(zip(lower, upper)), constraints=constraints,
+                   options={"ftol": ftol, "maxiter": 100 * max(d, 10)})
+    return str(res.message)
+
+
+def _nelder_mead(counted: _Counted, x0, lower, upper, max_evals) -> str:
+    d = x0.size
+    width = 0.05 * (upper - lower)
+    simplex = np.repeat(x0[None, :], d + 1, axis=0)
+    for j in range(d):
+        # step inward from a bound so that every vertex is inside the box
+        simplex[j + 1, j] += width[j] if x0[j] + width[j] <= upper[j] else -width[j]
+
+    def fun(x):
+        v = counted(np.clip(x, lower, upper)[None, :])[0][0]
+        return float(v) if np.isfinite(v) else _INFEASIBLE
+
+    res = minimize(fun, x0, method="Nelder-Mead", bounds=list(zip(lower, upper)),
+                   options={"maxfev": int(max_evals), "initial_simplex": simplex, "xatol": 1e-8, "fatol": 1e-10})
+    return str(res.message)

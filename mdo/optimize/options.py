@@ -1,13 +1,17 @@
-"""AIDEA options and the two presets.
+"""AIDEA options and the presets.
 
-`maddock2018` is the setting of Maddock & Minisci (n_pop 20, 5 local restarts,
-bubble 0.1, contraction 0.25, global-restart distance 0.1, CR gate 3,
-DE/best/1/bin, CR in [0.5, 0.99], F in [0.1, 1], unit-cube coordinates).
-`reference` follows the public MATLAB MP-AIDEA code on its single-population
-path (current-to-best/1 or rand/1 with probability 0.5, CR in [0.1, 0.99],
-F in [-1, 1], raw coordinates, rho 0.2). The reference code has no defaults for
-the local-restart count and bubble of one population, so the preset keeps the
-paper's 5 and 0.1 there.
+`maddock2018` is the setting of Maddock & Minisci (n_pop 20, one population,
+5 local restarts, bubble 0.1, contraction 0.25, global-restart distance 0.1, CR
+gate 3, DE/best/1/bin, CR in [0.5, 0.99], F in [0.1, 1], unit-cube coordinates).
+`reference` follows the public MATLAB MP-AIDEA code as its CEC scripts run it:
+4 populations of NP = max(5, D), current-to-best/1 or rand/1 with probability
+0.5, CR in [0.1, 0.99], F in [-1, 1], DE in raw coordinates, rho 0.2, adaptive
+bubble and restarts (the basin-of-attraction test decides between a local and a
+global restart), restart distances measured in the unit cube.
+`mp-aidea` is the multi-population algorithm of Di Carlo, Vasile & Minisci
+(Soft Computing 2020) as this project runs it: the reference's adaptive rules,
+in the unit cube, with each archived minimum excluding its own estimated basin
+at a global restart instead of one fixed radius, and the paper's F range.
 """
 from __future__ import annotations
 
@@ -23,6 +27,8 @@ STRATEGIES = ("best/1/bin", "rand/1/bin", "current-to-best/1/bin")
 SPACES = ("unit", "raw")
 BUBBLES = ("aidea", "idea")
 RESTART_RULES = ("count", "stall")
+EXCLUSIONS = ("cluster", "basin")
+LOCAL_SEARCHES = (True, False, "slsqp", "nelder-mead")
 PERSIST = (False, "local", True)
 
 
@@ -37,15 +43,16 @@ class AIDEAOptions:
 
     max_evals: int = 100_000
     n_pop: int | None = 20  # None: max(5, D), the reference's NP = D floored at 5
-    max_local_restarts: int = 5
-    delta_local: float = 0.1
+    n_populations: int = 1
+    max_local_restarts: int | None = 5  # None: adaptive (basin-of-attraction test; needs >= 2 populations)
+    delta_local: float | None = 0.1  # None: adaptive bubble (needs >= 2 populations)
     rho: float = 0.25
     delta_global: float = 0.1
     dd_crf: float = 3.0
     strategy: str = "best/1/bin"
     cr_range: tuple[float, float] = (0.5, 0.99)
     f_range: tuple[float, float] = (0.1, 1.0)
-    local_search: bool = True
+    local_search: Any = True  # True == "slsqp", "nelder-mead", or False
     # where the paper and the reference code differ, or hidden constants of the code
     space: str = "unit"
     alt_strategy: str = "rand/1/bin"
@@ -64,6 +71,10 @@ class AIDEAOptions:
     lhs_candidates: int = 5  # maximin LHS keeps the best of this many designs
     global_restart_max_batches: int = 100
     cluster_radius: float | None = None  # archive clustering band in unit coords; None: delta_global*sqrt(D)
+    exclusion: str = "cluster"  # global restart: "cluster" (mean-shift centres, radius delta_global*sqrt(D))
+    #                            or "basin" (each minimum excludes its estimated basin, capped by that radius)
+    basin_same_tol: float = 1e-3  # two minima closer than this times sqrt(D) (unit cube) are one minimum
+    basin_min_count: int = 4  # a basin is trusted by the restart test once this many runs ended in it
     force_jrand: bool = False
     distinct_indices: bool = False  # draw r1, r2, r3 distinct from i instead of the rotation
     extra: dict = field(default_factory=dict)
@@ -109,6 +120,8 @@ class AIDEAOptions:
             o.local_search_max_evals = 300 * dim
         if o.cluster_radius is None:
             o.cluster_radius = o.delta_global * np.sqrt(dim)
+        if o.local_search == "slsqp":
+            o.local_search = True
         o.cr_range = tuple(float(v) for v in o.cr_range)
         o.f_range = tuple(float(v) for v in o.f_range)
         _check(o)
@@ -125,9 +138,17 @@ def _check(o: AIDEAOptions) -> None:
           "an integer >= 5 (the DE index rotation needs 5 members)", o.n_pop)
     _need(isinstance(o.max_evals, (int, np.integer)) and o.max_evals >= o.n_pop, "max_evals",
           f"an integer budget of at least one generation (n_pop = {o.n_pop})", o.max_evals)
-    _need(isinstance(o.max_local_restarts, (int, np.integer)) and o.max_local_restarts >= 0,
-          "max_local_restarts", "an integer >= 0", o.max_local_restarts)
-    _need(0 < o.delta_local <= 1, "delta_local", "a bubble size in (0, 1] (fraction of each range)", o.delta_local)
+    _need(o.max_local_restarts is None or (isinstance(o.max_local_restarts, (int, np.integer))
+                                            and o.max_local_restarts >= 0),
+          "max_local_restarts", "an integer >= 0 or None (adaptive)", o.max_local_restarts)
+    _need(isinstance(o.n_populations, (int, np.integer)) and o.n_populations >= 1, "n_populations",
+          "an integer >= 1", o.n_populations)
+    _need(o.delta_local is None or 0 < o.delta_local <= 1, "delta_local",
+          "a bubble size in (0, 1] (fraction of each range) or None (adaptive)", o.delta_local)
+    for key in ("delta_local", "max_local_restarts"):
+        _need(getattr(o, key) is not None or o.n_populations >= 2, key,
+              "a value with one population (the adaptive rule compares populations: n_populations >= 2)",
+              getattr(o, key))
     _need(0 < o.rho < 1, "rho", "a contraction ratio in (0, 1)", o.rho)
     _need(o.delta_global >= 0, "delta_global", "a distance >= 0", o.delta_global)
     _need(o.dd_crf >= 0, "dd_crf", "a threshold >= 0", o.dd_crf)
@@ -155,7 +176,13 @@ def _check(o: AIDEAOptions) -> None:
           o.global_restart_max_batches)
     _need(o.local_search_max_evals >= 1, "local_search_max_evals", "an integer >= 1", o.local_search_max_evals)
     _need(o.cluster_radius > 0, "cluster_radius", "a distance > 0", o.cluster_radius)
-    _need(isinstance(o.local_search, bool), "local_search", "True or False", o.local_search)
+    _need(isinstance(o.local_search, bool) or (isinstance(o.local_search, str) and o.local_search in
+                                               LOCAL_SEARCHES), "local_search",
+          "True (== 'slsqp'), False or 'nelder-mead'", o.local_search)
+    _need(o.exclusion in EXCLUSIONS, "exclusion", f"one of {EXCLUSIONS}", o.exclusion)
+    _need(o.basin_same_tol > 0, "basin_same_tol", "a distance > 0", o.basin_same_tol)
+    _need(isinstance(o.basin_min_count, (int, np.integer)) and o.basin_min_count >= 1, "basin_min_count",
+          "an integer >= 1", o.basin_min_count)
 
 
 MADDOCK2018: dict[str, Any] = dict(
@@ -164,8 +191,15 @@ MADDOCK2018: dict[str, Any] = dict(
     space="unit", bubble="aidea", local_search=True,
 )
 REFERENCE: dict[str, Any] = dict(
-    max_evals=100_000, n_pop=None, max_local_restarts=5, delta_local=0.1, rho=0.2, delta_global=0.1,
-    dd_crf=3.0, strategy="current-to-best/1/bin", alt_strategy="rand/1/bin", prob_strategy=0.5,
-    cr_range=(0.1, 0.99), f_range=(-1.0, 1.0), space="raw", bubble="aidea", local_search=True,
+    max_evals=100_000, n_pop=None, n_populations=4, max_local_restarts=None, delta_local=None, rho=0.2,
+    delta_global=0.1, dd_crf=3.0, strategy="current-to-best/1/bin", alt_strategy="rand/1/bin",
+    prob_strategy=0.5, cr_range=(0.1, 0.99), f_range=(-1.0, 1.0), space="raw", bubble="aidea",
+    local_search=True, exclusion="cluster",
 )
-PRESETS: dict[str, dict[str, Any]] = {"maddock2018": MADDOCK2018, "reference": REFERENCE}
+MP_AIDEA: dict[str, Any] = dict(
+    max_evals=100_000, n_pop=None, n_populations=4, max_local_restarts=None, delta_local=None, rho=0.2,
+    delta_global=0.1, dd_crf=3.0, strategy="current-to-best/1/bin", alt_strategy="rand/1/bin",
+    prob_strategy=0.5, cr_range=(0.1, 0.99), f_range=(0.1, 1.0), space="unit", bubble="aidea",
+    local_search=True, exclusion="basin",
+)
+PRESETS: dict[str, dict[str, Any]] = {"maddock2018": MADDOCK2018, "reference": REFERENCE, "mp-aidea": MP_AIDEA}

@@ -1,6 +1,8 @@
 """Population sampling: maximin Latin hypercubes, the local-restart bubble, global restarts.
 
-All functions work in the algorithm's working coordinates (unit cube or raw).
+The LHS and bubble functions work in the algorithm's working coordinates (unit
+cube or raw); the global restart samples the unit cube, where its exclusion
+radii are measured.
 """
 from __future__ import annotations
 
@@ -40,21 +42,24 @@ def bubble_box(centre: np.ndarray, lower: np.ndarray, upper: np.ndarray, delta: 
 
 
 def global_restart_population(n: int, lower: np.ndarray, upper: np.ndarray, centres: np.ndarray,
-                              radius: float, rng: np.random.Generator, candidates: int = 5,
+                              radius, rng: np.random.Generator, candidates: int = 5,
                               max_batches: int = 100) -> tuple[np.ndarray, int]:
     """n points of maximin-LHS batches over the box, each at least `radius` from every centre.
 
-    The reference loops until n are accepted; after `max_batches` batches the rest
-    is filled with plain LHS points so that a box crowded with minima cannot hang
-    the run. Returns the population and the number of rejected candidates.
+    radius: one distance for every centre, or one per centre (k,). The reference
+    loops until n are accepted; after `max_batches` batches the rest is filled with
+    plain LHS points so that a box crowded with minima cannot hang the run.
+    Returns the population and the number of rejected candidates.
     """
-    if centres.size == 0 or radius <= 0:
+    radius = np.asarray(radius, dtype=float)
+    if centres.size == 0 or np.all(radius <= 0):
         return maximin_lhs(n, lower, upper, rng, candidates), 0
+    radii = np.broadcast_to(radius, (centres.shape[0],))
     accepted: list[np.ndarray] = []
     rejected = 0
     for _ in range(max_batches):
         batch = maximin_lhs(n, lower, upper, rng, candidates)
-        ok = cdist(batch, centres).min(axis=1) >= radius
+        ok = np.all(cdist(batch, centres) >= radii[None, :], axis=1)
         rejected += int((~ok).sum())
         accepted.extend(batch[ok])
         if len(accepted) >= n:

@@ -291,44 +291,29 @@ class BatchEvaluator:
         return res
 
     def penalty(self, dv, w_alpha=1.0, w_beta=1000.0):
-        """Eq. 5 in driver-scaled units: J + w_alpha * sum|control jumps| + w_beta * sum(active violations).
+        """Eq. 5 in driver-scaled units: J + w_alpha * sum|control continuity| + w_beta * sum(violations),
+        computed by mdo.optimize.penalty (the AIDEA driver's own function).
 
         A failed candidate gets FAIL_PENALTY (finite) instead of raising.
         """
+        from mdo.optimize.penalty import PenaltyLayout, scale
         res = self.evaluate_design_batch(dv)
+        resp = self.responses()
         n = next(iter(res.values())).shape[0]
-        total = np.zeros(n)
-        for name, (kind, meta) in self.responses().items():
-            v = res[name]
-            sc = meta.get("total_scaler") or 1.0
-            ad = meta.get("total_adder") or 0.0
-            vs = (v + ad) * sc
+        cons = {k: meta for k, (kind, meta) in resp.items() if kind == "con"}
+        layout = PenaltyLayout.from_meta(cons, w_alpha, w_beta,
+                                         lambda name, meta: self._is_control_link(meta["source"]))
+        J = np.zeros(n)
+        for k, (kind, meta) in resp.items():
             if kind == "obj":
-                total += vs[:, 0]
-                continue
-            src = meta["source"]
-            is_jump = "control_jumps:" in src or self._is_control_link(src)
-            if meta.get("equals") is not None:
-                viol = np.abs(vs - (meta["equals"] + ad) * sc)
-            else:
-                lo = meta.get("lower")
-                hi = meta.get("upper")
-                viol = np.zeros_like(vs)
-                if lo is not None and np.all(np.asarray(lo) > -1e29):
-                    b = (np.asarray(lo) + ad) * sc
-                    viol += np.where(sc > 0, np.maximum(0, b - vs), np.maximum(0, vs - b))
-                if hi is not None and np.all(np.asarray(hi) < 1e29):
-                    b = (np.asarray(hi) + ad) * sc
-                    viol += np.where(sc > 0, np.maximum(0, vs - b), np.maximum(0, b - vs))
-            total += (w_alpha if is_jump else w_beta) * np.sum(viol, axis=1)
-        return np.where(np.isfinite(total), total, FAIL_PENALTY)
+                J = J + scale(res[k][:, 0], meta)
+        g = layout.flatten({k: scale(res[k], meta) for k, meta in cons.items()}, n)
+        return layout(J, g, FAIL_PENALTY)
 
     def _is_control_link(self, src):
-        name = self._rel(src)
-        if not name.startswith("linkage."):
-            return False
-        lname = name[len("linkage."):]
-        return any(l[0] == lname and l[6] == "control" for l in getattr(self.traj, "_links", []))
+        """Is the constraint with this source a control-continuity residual (a w_alpha term of eq. 5)?"""
+        from mdo.optimize.penalty import control_link_names, is_control_continuity
+        return is_control_continuity(self._rel(src), control_link_names(self.traj))
 
 
 def _tile_dynamic(spec, pvals, nseg):
