@@ -11,6 +11,12 @@ from __future__ import annotations
 
 import logging
 import os
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("spaceplane-mdo")
+except PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "0+unknown"
 
 logger = logging.getLogger(__name__)
 

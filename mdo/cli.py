@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
+import warnings
 
 
 from mdo.errors import InputError
@@ -46,10 +48,121 @@ def _fmu_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_study_commands(sub: argparse._SubParsersAction) -> None:
+    r = sub.add_parser("run", help="run a study: first guesses, NLP, certification, results")
+    r.add_argument("study", help="the study's YAML file")
+    r.add_argument("--strategy", default="all", choices=("heuristic", "aidea", "random", "all"),
+                   help="which first-guess strategy to run (default: every one the study has)")
+    r.add_argument("--runs", type=_positive, help="runs of aidea / random (default: the study's)")
+    r.add_argument("--seed", type=_non_negative, help="base seed of aidea / random runs (default: the study's)")
+    r.add_argument("--workers", type=_positive, default=1, help="local processes running runs side by side")
+    r.add_argument("--out", help="results directory (default: the study's outputs.dir)")
+    r.add_argument("--resume", action="store_true", help="keep the finished runs of --out and run the rest")
+    r.set_defaults(func=_run)
+    c = sub.add_parser("check", help="validate a study and print it resolved (units converted)")
+    c.add_argument("study")
+    c.set_defaults(func=_check)
+    n = sub.add_parser("n2", help="write the N2 diagram of a study's coupled model")
+    n.add_argument("study")
+    n.add_argument("-o", "--output", default="n2.html", help="HTML file to write (default n2.html)")
+    n.add_argument("--mode", default="multiple", choices=("multiple", "single"))
+    n.set_defaults(func=_n2)
+    p = sub.add_parser("plot", help="make the figures of a results directory")
+    p.add_argument("results")
+    p.set_defaults(func=_plot)
+    t = sub.add_parser("report", help="print the tables of a results directory")
+    t.add_argument("results")
+    t.set_defaults(func=_report)
+
+
+def _positive(text: str) -> int:
+    v = int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"a whole number >= 1 expected, found {text}")
+    return v
+
+
+def _non_negative(text: str) -> int:
+    v = int(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"a whole number >= 0 expected, found {text}")
+    return v
+
+
+def _run(args: argparse.Namespace) -> int:
+    from mdo.study import load
+    from mdo.study.plots import plot_results
+    from mdo.study.runner import run_study, table_md
+
+    study = load(args.study)
+    strategies = None if args.strategy == "all" else [args.strategy]
+    out = args.out or study.outputs.dir
+    summary = run_study(study, strategies=strategies, runs=args.runs, seed=args.seed, workers=args.workers,
+                        out=out, resume=args.resume)
+    if study.outputs.n2:
+        _write_n2(study, os.path.join(out, "n2.html"))
+    plot_results(out)
+    print(table_md(summary))
+    print(f"results in {out}")
+    return 130 if summary.get("interrupted") else 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    from mdo.study import load
+    from mdo.study.schema import describe
+
+    print(describe(load(args.study)))
+    return 0
+
+
+def _write_n2(study, path: str, mode: str = "multiple") -> None:
+    import openmdao.api as om
+
+    prob, _ = study.build(mode, driver=False)
+    prob.final_setup()
+    om.n2(prob, outfile=path, show_browser=False, display_in_notebook=False)
+    logging.getLogger("mdo.cli").info("N2 written to %s", path)
+
+
+def _n2(args: argparse.Namespace) -> int:
+    from mdo.study import load
+
+    _write_n2(load(args.study), args.output, args.mode)
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from mdo.study.plots import plot_results
+
+    for f in plot_results(_results_dir(args.results)):
+        print(f)
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from mdo.study import load
+    from mdo.study.results import ResultsDir
+    from mdo.study.runner import table_md, write_summary
+
+    d = _results_dir(args.results)
+    print(table_md(write_summary(load(os.path.join(d, "study.yaml")), ResultsDir(d))))
+    return 0
+
+
+def _results_dir(path: str) -> str:
+    if not os.path.isfile(os.path.join(path, "study.json")):
+        raise InputError(f"{path} is not a results directory (it has no study.json)", key="results")
+    return path
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from mdo import __version__
+
     parser = argparse.ArgumentParser(prog="mdo", description="Spaceplane vehicle-trajectory MDO platform")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    parser.add_argument("--version", action="version", version=f"mdo {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
+    _add_study_commands(sub)
     _add_fmu_commands(sub)
     return parser
 
@@ -59,11 +172,21 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(levelname)s %(name)s: %(message)s")
+    if not args.verbose:
+        # OpenMDAO's and numba's deprecation notices are about their own internals, not the user's study
+        warnings.filterwarnings("ignore", category=DeprecationWarning)
+        warnings.filterwarnings("ignore", message=".*deprecated.*")
+        # OpenMDAO's set-up notices (relevance, constraints a design point does not move) are for model
+        # authors; `mdo -v` shows them
+        warnings.filterwarnings("ignore", module="openmdao")
     try:
         return int(args.func(args) or 0)
     except InputError as exc:
         print(f"mdo: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("mdo: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -88,3 +88,77 @@ class MPIExecutor:
         pieces = self.comm.allgather((s.start, local) if self.is_group_root else None)
         rows = sorted((p for p in pieces if p is not None and p[1] is not None), key=lambda p: p[0])
         return np.concatenate([r for _, r in rows]) if rows else np.empty(0)
+
+
+def run_tasks(fn: Callable, tasks: list, workers: int = 1, on_result: Callable | None = None) -> list:
+    """fn(task) for every task, serially (workers == 1) or on `workers` local processes; on_result(task,
+    result) is called in this process as each one finishes (so finished work can be saved at once).
+
+    A task whose fn raises gives that exception as its result; a task whose worker process dies gives a
+    `WorkerDied` and the pool is replaced for the tasks still to run: one bad task never ends the others.
+    Results come back in the order of `tasks` whatever the order they finished in.
+    """
+    results: list = [None] * len(tasks)
+
+    def done(i, r):
+        results[i] = r
+        if on_result is not None:
+            on_result(tasks[i], r)
+
+    if workers <= 1:
+        for i, t in enumerate(tasks):
+            try:
+                r = fn(t)
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except Exception as err:  # recorded as the task's failure
+                r = err
+            done(i, r)
+        return results
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    pending = list(range(len(tasks)))
+    ctx = mp.get_context("spawn")  # a clean interpreter per worker: no inherited threads or open FMUs
+    while pending:
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        futs = {}
+        try:
+            for i in pending:
+                futs[pool.submit(fn, tasks[i])] = i
+            todo = set(futs)
+            while todo:
+                finished, todo = wait(todo, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    i = futs[f]
+                    try:
+                        done(i, f.result())
+                    except BrokenProcessPool:
+                        raise
+                    except Exception as err:
+                        done(i, err)
+                    pending.remove(i)
+        except BrokenProcessPool:
+            # the pool cannot tell which task killed it: run the unfinished ones alone, one by one, until the
+            # culprit is found (it dies again and is recorded); then go back to running them side by side
+            while pending:
+                i = pending[0]
+                with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as solo:
+                    try:
+                        r = solo.submit(fn, tasks[i]).result()
+                    except BrokenProcessPool:
+                        r = WorkerDied(f"the worker process running task {tasks[i]!r} died")
+                    except Exception as err:
+                        r = err
+                done(i, r)
+                pending.remove(i)
+                if isinstance(r, WorkerDied):
+                    break
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+    return results
+
+
+class WorkerDied(RuntimeError):
+    """The process running a task ended without a result (a crash inside compiled code, a kill)."""

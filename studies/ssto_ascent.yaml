@@ -129,3 +129,4 @@ certification:
 
 outputs:
   dir: results/ssto_ascent
+  plot: {altitude: h, speed: v, flight_path_angle: gamma, mass: m, downrange_radius: R_e}

@@ -31,6 +31,34 @@ def refined_objective(study: Study, report, nlp_value: float) -> float:
     return float(nlp_value)
 
 
+def nlp_path(prob, traj) -> dict:
+    """The NLP's own trajectory at its path points: {"time", "phase", "segment", states, controls, ODE outputs}
+    (time from the start of the first phase)."""
+    cols: dict[str, list] = {"time": [], "phase": [], "segment": []}
+    t0 = 0.0
+    for pn, ph in traj.phases.items():
+        spec, N = ph.spec, ph.numerics
+        t = np.asarray(prob.get_val(f"{pn}.propagate.path:time"), dtype=float)
+        n = t.size
+        row = {"time": t0 + t, "phase": np.full(n, pn, dtype=object),
+               "segment": np.repeat(np.arange(N.nseg), N.npath)}
+        for s in spec.states:
+            row[s.name] = np.asarray(prob.get_val(f"{pn}.propagate.path:states:{s.name}"), dtype=float)
+        for c in spec.controls:
+            row[c.name] = np.asarray(prob.get_val(f"{pn}.propagate.path:controls:{c.name}"), dtype=float)
+        for prom in N.cache.get(1).output_meta:
+            if "." not in prom and prom not in row:
+                v = np.asarray(prob.get_val(f"{pn}.ode.{prom}"), dtype=float).ravel()
+                if v.size == n:
+                    row[prom] = v
+        for k in row:
+            cols.setdefault(k, [np.full(len(c), np.nan) for c in cols["time"]])
+        for k in cols:
+            cols[k].append(row.get(k, np.full(n, np.nan)))
+        t0 += float(np.sum(prob.get_val(f"{pn}.design.t_duration")))
+    return {k: np.concatenate(v) for k, v in cols.items()}
+
+
 def solve_guess(study: Study, guess: dict, reshoot: bool = True, recorder_dir: str | None = None,
                 label: str = "solve") -> dict:
     """Converge and certify one first guess. Returns a JSON-ready dict (the solution under 'solution',
@@ -52,6 +80,7 @@ def solve_guess(study: Study, guess: dict, reshoot: bool = True, recorder_dir: s
         devals += int(getattr(res, "deriv_evals", 0) or 0)
         sol = get_guess(prob, traj)
         J = float(np.asarray(prob.get_val("objective.J")).ravel()[0])
+        path = nlp_path(prob, traj)
         prob.cleanup()
         report = refine(traj, sol, method=cert.method, rtol=cert.rtol)
         reasons = certify(report, cert.final_tolerances, cert.max_violation)
@@ -61,6 +90,7 @@ def solve_guess(study: Study, guess: dict, reshoot: bool = True, recorder_dir: s
                        "model_evals": int(getattr(res, "model_evals", 0) or 0), "reasons": reasons})
         out.update(success=bool(res.success), objective_nlp=J,
                    objective_refined=refined_objective(study, report, J), solution=sol, _report=report,
+                   _traj=traj, _nlp_path=path,
                    final_errors={f"{ph}.{name}": float(err) for ph, name, _, _, err in report.final_errors},
                    max_violation=float(report.max_relative_violation), reasons=reasons)
         if not res.success or not reasons:

@@ -74,7 +74,7 @@ def _study(root: Section, path: str) -> Study:
         raise root.error(None, "at least one strategy section expected: heuristic, aidea or random")
     nlp = _nlp(root.sub("nlp"))
     cert = _certification(root.sub("certification"), phases, metas)
-    outputs = _outputs(root.sub("outputs"), name)
+    outputs = _outputs(root.sub("outputs"), name, phases, metas)
     root.done()
     with open(path, "rb") as fh:
         digest = hashlib.sha256(fh.read()).hexdigest()
@@ -366,13 +366,22 @@ def _certification(sec: Section, phases, metas):
     return c
 
 
-def _outputs(sec: Section, name: str):
+def _outputs(sec: Section, name: str, phases, metas):
     figs = sec.take("figures", None, ["png", "svg"])
     if not isinstance(figs, list) or any(f not in FIGURE_FORMATS for f in figs):
         raise sec.error("figures", f"a list of formats from {FIGURE_FORMATS} expected, found {figs!r}")
     o = OutputsStudy(dir=sec.take("dir", text(), os.path.join("results", name)), figures=tuple(figs),
                      n2=sec.take("n2", boolean, True), recorder=sec.take("recorder", boolean, True),
                      history_points=sec.take("history_points", integer(2), 20))
+    psec = sec.sub("plot")
+    for key in ("altitude", "speed", "flight_path_angle", "mass"):
+        var = psec.take(key, text(), o.plot[key])
+        if not any(metas[pn].knows(var) for pn in phases):
+            if psec.has(key):
+                raise psec.error(key, f"{var!r} is neither a state nor an output of any phase's ODE")
+        o.plot[key] = var
+    o.plot["downrange_radius"] = psec.take("downrange_radius", quantity("m", 0.0, strict_lower=True), None)
+    psec.done()
     sec.done()
     return o
 

@@ -103,6 +103,9 @@ class OutputsStudy:
     n2: bool = True
     recorder: bool = True
     history_points: int = 20
+    # which variables the figures show as altitude, speed, flight-path angle and mass; downrange_radius (m)
+    plot: dict = field(default_factory=lambda: {"altitude": "h", "speed": "v", "flight_path_angle": "gamma",
+                                                "mass": "m", "downrange_radius": None})
 
 
 @dataclass

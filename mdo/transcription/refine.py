@@ -149,5 +149,5 @@ def refine(traj, guess, method="DOP853", rtol=1e-9, samples_per_segment=50) -> R
                 if over[k] > 0:
                     rep.violations.append((pn, name, kind, float(bnd), float(v[k]), float(over[k]),
                                            float(over[k] / max(abs(bnd), ref))))
-    _log.info("%s", rep.summary())
+    _log.debug("%s", rep.summary())
     return rep
