@@ -289,7 +289,6 @@ OPTIMISERS = {
     "fcmaes_de": (run_fcmaes_de, "fcmaes", None),
     "pymoo_de": (run_pymoo, "pymoo", None),
 }
-AIDEA_NAMES = ("aidea", "aidea_reference", "aidea_mp")
 SLOW_ON_ASTRO = ("pymoo_de",)  # run on the astro problems only when named in --optimisers
 
 
@@ -388,7 +387,11 @@ def main(argv=None):
                     if (opt, fname, seed) in done:
                         continue
                     t0 = time.perf_counter()
-                    best, nfev = OPTIMISERS[opt][0](p.f, p.lo, p.hi, budget[fname], seed)
+                    try:
+                        best, nfev = OPTIMISERS[opt][0](p.f, p.lo, p.hi, budget[fname], seed)
+                    except Exception as exc:  # one broken run must not end a long benchmark: it scores +inf
+                        print(f"error: {opt} on {fname}, seed {seed}: {type(exc).__name__}: {exc}")
+                        best, nfev = np.inf, 0
                     rec = dict(optimiser=opt, function=fname, seed=seed, evals=budget[fname], dim=int(p.lo.size),
                                best=best, error=max(best - p.fstar, 0.0), nfev=int(nfev),
                                time_s=time.perf_counter() - t0)
@@ -433,7 +436,7 @@ def main(argv=None):
             print(f"{'':14s} {opt:16s} {sr:>7.2f}{m_sr}  {med:>12.6g}{m_med} {low:>12.6g}  {n:>4d}  {ts:>6.2f}")
             unit = "error" if p.family == "test" else p.quantity
             figures[f"{fname}_{opt}_success_rate"] = sr
-            figures[f"{fname}_{opt}_median_{unit}"] = med
+            figures[f"{fname}_{opt}_median_{unit}"] = med if np.isfinite(med) else None
     print("* = top success rate (when any run succeeds) / lowest median on the problem (ties share it)")
     print("rows where each optimiser has the top success rate / the lowest median:")
     for opt in opts:
