@@ -2,23 +2,30 @@
 
 Design variables and their bounds come from the problem (driver-scaled, so
 ref/scaler apply); AIDEA itself works in the unit cube by default, so the
-scaling does not change its search. The fitness of a candidate is the penalty
-form of the paper's eq. 5, in driver-scaled units:
+scaling does not change its search. The fitness of a candidate is eq. 5 of the
+paper, in driver-scaled units (`mdo.optimize.penalty`):
 
-    phi = f + w_ineq * sum(active inequality violations) + w_eq * sum(|equality residuals|)
+    phi = J + w_alpha * sum|control-continuity residuals| + w_beta * sum(other violations)
 
 where a violation is max(0, lower - g) or max(0, g - upper) per element (both for
-a two-sided constraint) and an equality residual is |h - equals|. `penalty_weight`
-(w_beta of eq. 5, default 1000) sets both weights; `equality_weight` overrides w_eq.
-This L1 penalty is exact: once the weights exceed the largest Lagrange multiplier
-(in driver-scaled units) its minimum is the constrained optimum. The paper's
-control-continuity terms (w_alpha) are ordinary equality constraints here. A
-candidate whose evaluation raises (AnalysisError or any other exception) or gives
-NaN gets +inf: infeasible, counted, and the run goes on.
+a two-sided constraint) and |h - equals| for an equality. `penalty_weight` is
+w_beta (default 1000), `continuity_weight` w_alpha (default: the same). The
+control-continuity residuals are the control jumps between segments and the
+control linkages of any Trajectory in the model. Once the weights exceed the
+largest Lagrange multiplier (in driver-scaled units) the L1 penalty's minimum is
+the constrained optimum. A candidate whose evaluation raises (AnalysisError or any
+other exception) or gives NaN gets +inf: infeasible, counted, and the run goes on.
 
-Batch evaluation: if `problem.model` has `evaluate_design_batch` (see
-`BatchEvaluator`), a whole generation (or a whole finite-difference stencil of
-the local search) is one call; otherwise the model runs point by point.
+The local search after each contraction works on the problem itself: SLSQP on
+the objective with the constraint vector, gradients from batched finite
+differences, the result judged by the penalty (`aidea_options` key
+`local_search`: True == "slsqp", "nelder-mead" on the penalty, or False).
+
+Batch evaluation: if `problem.model`, or a subsystem of it whose responses cover
+the driver's objective and constraints (a Trajectory inside a larger model), has
+`evaluate_design_batch` (see `BatchEvaluator`), a whole generation (or a whole
+finite-difference stencil of the local search) is one call; otherwise the model
+runs point by point.
 
 MPI: the points of a generation are spread over groups of `procs_per_model`
 ranks, each holding a copy of the model, and the values all-gathered so every
@@ -35,10 +42,17 @@ generation is recorded instead: the model is run once at the best point so far
 (only when a recorder is attached; that run is not counted in the budget). The
 final case is the best point, which is left set in the model.
 
+Initial points: `initial_population` (a list of {design var: value} dicts or an
+array (k, n_x) of the flat design vector, model units) and `include_model_point`
+(the design point in the model when the run starts) replace the first members of
+the first population.
+
 After `run_driver()`: `driver.aidea_result` (the full `AIDEAResult`),
 `driver.clusters` (ranked; each a dict with rank, fun, size and design_vars in
-model units) and `driver.set_cluster(rank)`, which puts a cluster's best point in
-the model so that a gradient driver can start from it.
+model units), `driver.set_cluster(rank)`, which puts a cluster's best point in
+the model so that a gradient driver can start from it, and
+`driver.cluster_guesses(traj, n)`, the first n clusters as
+(cluster dict, first-guess dict of `mdo.transcription.guess`) pairs.
 """
 from __future__ import annotations
 
@@ -53,7 +67,8 @@ from openmdao.utils.mpi import MPI
 
 from mdo.errors import InputError
 from mdo.optimize.aidea import AIDEAResult, aidea
-from mdo.optimize.options import PRESETS
+from mdo.optimize.options import PRESETS, AIDEAOptions
+from mdo.optimize.penalty import PenaltyLayout, continuity_rule, scale as _scale, scaled_bounds
 from mdo.parallel import MPIExecutor, SerialExecutor
 
 log = logging.getLogger(__name__)
@@ -75,39 +90,12 @@ class BatchEvaluator(Protocol):
     def evaluate_design_batch(self, dv: dict[str, np.ndarray]) -> dict[str, np.ndarray]: ...
 
 
-def _vec(v, size, fill):
-    if v is None:
-        return np.full(size, fill, dtype=float)
-    return np.broadcast_to(np.asarray(v, dtype=float), (size,)).astype(float)
-
-
-def _scale(v, meta):
-    """Model units -> driver units: (v + adder) * scaler, as OpenMDAO does."""
-    if meta.get("total_adder") is not None:
-        v = v + meta["total_adder"]
-    if meta.get("total_scaler") is not None:
-        v = v * meta["total_scaler"]
-    return v
-
-
 def _unscale(v, meta):
     if meta.get("total_scaler") is not None:
         v = v / meta["total_scaler"]
     if meta.get("total_adder") is not None:
         v = v - meta["total_adder"]
     return v
-
-
-def _scaled_bounds(meta, size, with_equals=False):
-    lo = _scale(_vec(meta.get("lower"), size, -np.inf), meta)
-    hi = _scale(_vec(meta.get("upper"), size, np.inf), meta)
-    lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)  # a negative scaler swaps them
-    lo = np.where(np.isnan(lo), -np.inf, lo)
-    hi = np.where(np.isnan(hi), np.inf, hi)
-    eq = None
-    if with_equals and meta.get("equals") is not None:
-        eq = _scale(_vec(meta["equals"], size, np.nan), meta)
-    return lo, hi, eq
 
 
 class AIDEADriver(Driver):
@@ -144,9 +132,17 @@ class AIDEADriver(Driver):
         self.options.declare("seed", default=None, allow_none=True, types=int,
                              desc="seed of the run's numpy Generator; the same seed gives the same run")
         self.options.declare("penalty_weight", default=1000.0, lower=0.0,
-                             desc="w_beta of eq. 5: weight of the summed constraint violations (driver units)")
-        self.options.declare("equality_weight", default=None, allow_none=True, lower=0.0,
-                             desc="weight of the equality residuals; None: penalty_weight")
+                             desc="w_beta of eq. 5: weight of the summed constraint violations other than "
+                                  "control continuity (driver units)")
+        self.options.declare("continuity_weight", default=None, allow_none=True, lower=0.0,
+                             desc="w_alpha of eq. 5: weight of the summed control-continuity residuals "
+                                  "(control jumps, control linkages); None: penalty_weight")
+        self.options.declare("initial_population", default=None, allow_none=True,
+                             desc="initial points: a list of {design var: value} dicts or an array (k, n_x) "
+                                  "of flat design vectors, model units")
+        self.options.declare("include_model_point", default=False, types=bool,
+                             desc="start with the model's current design point (clipped to the bounds) as "
+                                  "a member of the first population")
         self.options.declare("batch", default="auto", values=("auto", True, False),
                              desc="use the model's evaluate_design_batch: 'auto' when it has one")
         self.options.declare("procs_per_model", default=1, lower=1,
@@ -199,9 +195,9 @@ class AIDEADriver(Driver):
         i = 0
         for name, meta in self._designvars.items():
             size = meta["size"]
-            lo, hi, _ = _scaled_bounds(meta, size)
+            lo, hi, _ = scaled_bounds(meta, size)
             # OpenMDAO marks a missing bound with inf or with its 1e30 sentinel
-            if not (np.all(np.abs(lo) < 1e29) and np.all(np.abs(hi) < 1e29)):
+            if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
                 raise InputError(f"finite lower and upper bounds expected for AIDEA, found lower={meta['lower']},"
                                  f" upper={meta['upper']}", key=f"design variable {name}")
             lower.append(lo)
@@ -211,53 +207,82 @@ class AIDEADriver(Driver):
         return np.concatenate(lower), np.concatenate(upper)
 
     def _prepare_responses(self):
-        self._resp = {}
-        for name, meta in self._cons.items():
-            size = meta["size"]
-            lo, hi, eq = _scaled_bounds(meta, size, with_equals=True)
-            self._resp[name] = (lo, hi, eq)
         if len(self._objs) != 1:
             raise InputError(f"AIDEA needs exactly one objective, found {list(self._objs)}", key="objective")
         self._obj_name = next(iter(self._objs))
         if self._objs[self._obj_name]["size"] != 1:
             raise InputError(f"a scalar objective expected, found size {self._objs[self._obj_name]['size']}",
                              key=f"objective {self._obj_name}")
-        self._w_ineq = float(self.options["penalty_weight"])
-        w_eq = self.options["equality_weight"]
-        self._w_eq = self._w_ineq if w_eq is None else float(w_eq)
+        w_beta = float(self.options["penalty_weight"])
+        w_alpha = self.options["continuity_weight"]
+        self.penalty = PenaltyLayout.from_meta(self._cons, w_beta if w_alpha is None else float(w_alpha), w_beta,
+                                               continuity_rule(self._problem().model))
 
-    def _penalised(self, obj: np.ndarray, cons: dict[str, np.ndarray]) -> np.ndarray:
-        """eq. 5 for rows of candidates: obj (n,), cons name -> (n, size), all driver-scaled."""
-        phi = np.asarray(obj, dtype=float).reshape(-1).copy()
-        for name, (lo, hi, eq) in self._resp.items():
-            g = np.asarray(cons[name], dtype=float).reshape(phi.size, -1)
-            if eq is not None:
-                phi += self._w_eq * np.abs(g - eq).sum(axis=1)
-            else:
-                viol = np.maximum(lo - g, 0.0) + np.maximum(g - hi, 0.0)
-                phi += self._w_ineq * viol.sum(axis=1)
-        return np.where(np.isfinite(phi), phi, np.inf)
+    # --- finding the batch evaluator ----------------------------------------------------------------
+    def _response_names(self) -> set:
+        return {self._obj_name, *self._cons}
 
-    # --- evaluation ---------------------------------------------------------------------------------
-    def _eval_batch_model(self, x: np.ndarray) -> np.ndarray:
+    def _find_batch_evaluator(self):
+        """The model, or the outermost subsystem, with evaluate_design_batch whose responses cover the driver's.
+
+        A Trajectory tells its responses without evaluating (its batch evaluator's `responses`); any other
+        candidate subsystem is probed once at the current design point (not counted in the budget).
+        """
         model = self._problem().model
-        dv = {name: _unscale(x[:, s], self._designvars[name]) for name, s in self._layout}
+        if callable(getattr(model, "evaluate_design_batch", None)):
+            return model
+        need = self._response_names()
+        for sub in model.system_iter(recurse=True):
+            if not callable(getattr(sub, "evaluate_design_batch", None)):
+                continue
+            batch = getattr(sub, "batch", None)
+            if batch is not None and callable(getattr(batch, "responses", None)):
+                covered = need <= set(batch.responses())
+            else:
+                covered = self._probe(sub, need)
+            if covered:
+                log.info("AIDEA driver: batch evaluation by subsystem %r", sub.pathname)
+                return sub
+            log.info("AIDEA driver: subsystem %r has evaluate_design_batch but does not compute every response "
+                     "of the driver; not used", sub.pathname)
+        return None
+
+    def _probe(self, sub, need) -> bool:
+        x = self._current_point()
+        dv = {name: _unscale(x[s], self._designvars[name])[None, :] for name, s in self._layout}
         try:
-            out = model.evaluate_design_batch(dv)
-            n = x.shape[0]
+            return need <= set(sub.evaluate_design_batch(dv))
+        except Exception as err:
+            log.debug("probe of %s's batch evaluator failed: %s", sub.pathname, err)
+            return False
+
+    def _current_point(self) -> np.ndarray:
+        vals = self.get_design_var_values(driver_scaling=True)
+        return np.concatenate([np.ravel(vals[name]) for name, _ in self._layout]).astype(float)
+
+    # --- evaluation: rows [objective, constraint vector], driver-scaled -------------------------------
+    def _rows(self, obj, cons, n: int) -> np.ndarray:
+        g = self.penalty.flatten(cons, n)
+        return np.hstack([np.asarray(obj, dtype=float).reshape(n, 1), g])
+
+    def _eval_batch_model(self, x: np.ndarray) -> np.ndarray:
+        dv = {name: _unscale(x[:, s], self._designvars[name]) for name, s in self._layout}
+        n = x.shape[0]
+        try:
+            out = self._batch_system.evaluate_design_batch(dv)
             obj = _scale(np.asarray(out[self._obj_name], dtype=float).reshape(n), self._objs[self._obj_name])
             cons = {c: _scale(np.asarray(out[c], dtype=float).reshape(n, -1), self._cons[c]) for c in self._cons}
+            return self._rows(obj, cons, n)
         except Exception as err:
             log.warning("batch evaluation of %d candidates failed: %s; marking them infeasible", len(x), err)
-            return np.full(x.shape[0], np.inf)
-        return self._penalised(obj, cons)
+            return np.full((n, 1 + self.penalty.size), np.nan)
 
     def _set_x(self, x: np.ndarray) -> None:
         # _set_design_var takes model units (OpenMDAO >= 3.45 unscales in the design-var vector)
         for name, value in self._model_values(x).items():
             self._set_design_var(name, value)
 
-    def _eval_point(self, x: np.ndarray) -> float:
+    def _eval_point(self, x: np.ndarray) -> np.ndarray:
         self._set_x(x)
         record = self._record_mode == "evaluation"
         try:
@@ -274,16 +299,55 @@ class AIDEADriver(Driver):
         except Exception as err:  # AnalysisError or any failure: an infeasible candidate
             log.debug("model evaluation failed: %s", err)
             self._problem().model._clear_iprint()
-            return np.inf
-        return float(self._penalised(np.atleast_1d(obj), {c: np.atleast_2d(v) for c, v in cons.items()})[0])
+            return np.full(1 + self.penalty.size, np.nan)
+        return self._rows(np.atleast_1d(obj), {c: np.atleast_2d(v) for c, v in cons.items()}, 1)[0]
 
     def _eval_local(self, x: np.ndarray) -> np.ndarray:
         if self._use_batch:
             return self._eval_batch_model(x)
-        return np.array([self._eval_point(row) for row in x])
+        return np.vstack([self._eval_point(row) for row in x]).reshape(len(x), 1 + self.penalty.size)
 
     def _fitness(self, x: np.ndarray) -> np.ndarray:
-        return self._executor.map_batch(self._eval_local, np.atleast_2d(x))
+        """Rows (n, 1 + m): the objective and the constraint vector of each candidate (aidea's constrained form)."""
+        x = np.atleast_2d(x)
+        return np.asarray(self._executor.map_batch(self._eval_local, x)).reshape(len(x), 1 + self.penalty.size)
+
+    def _initial_points(self, lower, upper) -> np.ndarray | None:
+        """initial_population and include_model_point as driver-scaled rows, or None."""
+        rows = []
+        if self.options["include_model_point"]:
+            x = self._current_point()
+            clipped = np.clip(x, lower, upper)
+            if not np.array_equal(x, clipped):
+                log.info("AIDEA driver: the model's design point is outside the bounds; clipped")
+            rows.append(clipped)
+        given = self.options["initial_population"]
+        if given is not None:
+            total = int(lower.size)
+            if isinstance(given, np.ndarray) or (isinstance(given, (list, tuple)) and given
+                                                 and not isinstance(given[0], dict)):
+                arr = np.atleast_2d(np.asarray(given, dtype=float))
+                if arr.shape[1] != total:
+                    raise InputError(f"initial_population rows of {total} values (the flat design vector) "
+                                     f"expected, found shape {arr.shape}", key="initial_population")
+                points = [{name: arr[k, s] for name, s in self._layout} for k in range(arr.shape[0])]
+            else:
+                points = list(given)
+            for k, point in enumerate(points):
+                if not isinstance(point, dict):
+                    raise InputError(f"a dict of design-variable values expected, found {type(point).__name__}",
+                                     key=f"initial_population[{k}]")
+                unknown = sorted(set(point) - set(self._designvars))
+                if unknown:
+                    raise InputError(f"design variables among {sorted(self._designvars)} expected, found "
+                                     f"{unknown}", key=f"initial_population[{k}]")
+                x = self._current_point()
+                for name, s in self._layout:
+                    if name in point:
+                        v = np.broadcast_to(np.asarray(point[name], dtype=float).ravel(), (s.stop - s.start,))
+                        x[s] = _scale(v, self._designvars[name])
+                rows.append(x)
+        return np.vstack(rows) if rows else None
 
     # --- progress and generation records --------------------------------------------------------------
     def _on_generation(self, info: dict) -> None:
@@ -322,11 +386,13 @@ class AIDEADriver(Driver):
         self._check_for_missing_objective()
         lower, upper = self._bounds()
         self._prepare_responses()
-        model = self._problem().model
-        has_batch = callable(getattr(model, "evaluate_design_batch", None))
-        if self.options["batch"] is True and not has_batch:
-            raise InputError("batch=True but the model has no evaluate_design_batch method", key="batch")
-        self._use_batch = has_batch and self.options["batch"] in ("auto", True)
+        self._batch_system = None
+        if self.options["batch"] in ("auto", True):
+            self._batch_system = self._find_batch_evaluator()
+        if self.options["batch"] is True and self._batch_system is None:
+            raise InputError("batch=True but neither the model nor a subsystem covering the driver's responses "
+                             "has an evaluate_design_batch method", key="batch")
+        self._use_batch = self._batch_system is not None
         mode = self.options["record"]
         self._record_mode = ("generation" if self._use_batch else "evaluation") if mode == "auto" else mode
         if self._record_mode == "evaluation" and self._use_batch:
@@ -340,15 +406,15 @@ class AIDEADriver(Driver):
         opts = dict(self.options["aidea_options"])
         if self.options["max_evals"] is not None:
             opts["max_evals"] = self.options["max_evals"]
-        from mdo.optimize.options import AIDEAOptions
-
         total = AIDEAOptions.from_any(opts, self.options["preset"]).max_evals
+        x0 = self._initial_points(lower, upper)
         self._bar = self._make_bar(total)
         self._last_nfev = 0
         res = None
         try:
             res = aidea(self._fitness, lower, upper, options=opts, preset=self.options["preset"],
-                        seed=self.options["seed"], batch=True, callback=self._on_generation)
+                        seed=self.options["seed"], batch=True, callback=self._on_generation,
+                        constraints=self.penalty, x0=x0)
         finally:
             if self._bar is not None:
                 if res is not None:  # the evaluations of the last local search
@@ -375,3 +441,34 @@ class AIDEADriver(Driver):
             raise InputError(f"a cluster rank in 1..{len(self.clusters)} expected, found {rank}", key="rank")
         self._run_at(matches[0]["x"])
         return matches[0]["design_vars"]
+
+    def cluster_guesses(self, traj=None, n: int | None = None) -> list[tuple[dict, dict]]:
+        """The best points of the first n clusters (all if None) as first guesses for the study pipeline.
+
+        Returns [(cluster dict, guess dict)], the guess as `mdo.transcription.guess.get_guess` builds it
+        (controls, durations, segment states of the propagation, parameters) after `set_cluster(rank)`.
+        traj: the Trajectory the guesses are of; None finds the one in the model (the batch evaluator's,
+        else the only Trajectory). The model is left at the last cluster's point.
+        """
+        from mdo.transcription.guess import get_guess
+
+        if traj is None:
+            traj = self._trajectory()
+        if n is not None and (not isinstance(n, (int, np.integer)) or n < 0):
+            raise InputError(f"a number of clusters >= 0 expected, found {n!r}", key="n")
+        out = []
+        for c in self.clusters[: len(self.clusters) if n is None else int(n)]:
+            self.set_cluster(c["rank"])
+            out.append((c, get_guess(self._problem(), traj)))
+        return out
+
+    def _trajectory(self):
+        sys_ = getattr(self, "_batch_system", None)
+        if sys_ is not None and hasattr(sys_, "phases"):
+            return sys_
+        model = self._problem().model
+        found = [s for s in model.system_iter(include_self=True, recurse=True)
+                 if hasattr(s, "phases") and hasattr(s, "transcription")]
+        if len(found) != 1:
+            raise InputError(f"one Trajectory in the model expected, found {len(found)}: pass traj", key="traj")
+        return found[0]
