@@ -172,13 +172,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(levelname)s %(name)s: %(message)s")
-    if not args.verbose:
-        # OpenMDAO's and numba's deprecation notices are about their own internals, not the user's study
+    if not args.verbose and args.command != "fmu":
+        # OpenMDAO's deprecation and set-up notices (relevance, constraints a design point does not move)
+        # are about its own internals and for model authors, not for a study's user; `mdo -v` shows them.
+        # OpenMDAO installs its own filters when it is imported, so these go in after that.
+        from openmdao.utils.om_warnings import OpenMDAOWarning
+
         warnings.filterwarnings("ignore", category=DeprecationWarning)
-        warnings.filterwarnings("ignore", message=".*deprecated.*")
-        # OpenMDAO's set-up notices (relevance, constraints a design point does not move) are for model
-        # authors; `mdo -v` shows them
-        warnings.filterwarnings("ignore", module="openmdao")
+        warnings.filterwarnings("ignore", category=OpenMDAOWarning)
     try:
         return int(args.func(args) or 0)
     except InputError as exc:

@@ -64,7 +64,8 @@ def build_trajectory(study: Study, mode: str = "multiple", steps: tuple[int, ...
     for a, b in study.links:
         traj.link_phases(a, b)
     o = study.objective
-    traj.set_objective(o.phase, o.name, loc=o.loc, scale=o.scale, offset=o.offset, ref=o.ref)
+    traj.set_objective(o.phase, o.name, loc=o.loc, scale=o.scale, offset=o.offset, ref=o.ref,
+                       time_weight=o.time_weight)
     return traj
 
 

@@ -131,8 +131,12 @@ class ResultsDir:
         if not resume:
             for f in os.listdir(self.sub("runs")):
                 os.unlink(self.sub("runs", f))
-        with open(study.file, "rb") as fh:
-            atomic_write(self.sub("study.yaml"), fh.read())
+        import yaml
+
+        # the study as resolved (a study that extends another is written whole), so that `mdo report` and
+        # `mdo plot` can read it from here alone
+        atomic_write(self.sub("study.yaml"), f"# {study.name}, from {study.file}\n"
+                     + yaml.safe_dump(study.raw, sort_keys=False))
         write_json(marker, {"file": study.file, "name": study.name, "digest": study.digest})
 
     def finished_runs(self) -> dict[str, dict]:

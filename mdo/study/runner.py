@@ -268,7 +268,7 @@ def table_md(summary: dict) -> str:
             if r["strategy"] != s:
                 continue
             objs = [x["objective_refined"] for x in r["solutions"] if x.get("certified")]
-            mn, me, mx = (f"{np.min(objs):.0f}", f"{np.mean(objs):.0f}", f"{np.max(objs):.0f}") if objs else \
+            mn, me, mx = (f"{np.min(objs):.7g}", f"{np.mean(objs):.7g}", f"{np.max(objs):.7g}") if objs else \
                 ("-", "-", "-")
             cert = f"{len(objs)}/{len(r['solutions'])}" if r["status"] == "ok" else f"failed: {r['error']}"
             lines.append(f"| {r['run']} | {r.get('seed') if r.get('seed') is not None else '-'} | {cert} | {mn} | "

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+import json
 import os
 
 import numpy as np
@@ -19,7 +20,7 @@ from mdo.study.quantities import QuantityError, parse_quantity
 from mdo.study.spec import (AIDEAStudy, CertificationStudy, Constraint, HeuristicStudy, NLPStudy,
                             Objective, OutputsStudy, PhaseLawStudy, PhaseStudy, RandomStudy, Study,
                             VarBounds)
-from mdo.study.yamlio import (Context, Section, StudyError, boolean, integer, load_yaml, number, quantity,
+from mdo.study.yamlio import (REQUIRED, Context, Section, StudyError, boolean, integer, load_study_yaml, number, quantity,
                               text)
 
 from mdo.propagation.tableau import TABLEAUX
@@ -34,7 +35,7 @@ FIGURE_FORMATS = ("png", "svg", "pdf")
 def load(path: str | os.PathLike) -> Study:
     """Read and validate a study file; raises StudyError naming the file, line and key."""
     path = str(path)
-    data, lines = load_yaml(path)
+    data, lines = load_study_yaml(path)
     ctx = Context(path, lines)
     root = Section(ctx, data, (), "a mapping of study sections")
     return _study(root, path)
@@ -76,8 +77,8 @@ def _study(root: Section, path: str) -> Study:
     cert = _certification(root.sub("certification"), phases, metas)
     outputs = _outputs(root.sub("outputs"), name, phases, metas)
     root.done()
-    with open(path, "rb") as fh:
-        digest = hashlib.sha256(fh.read()).hexdigest()
+    # the digest of what the study says, base studies included, not of one file's bytes
+    digest = hashlib.sha256(json.dumps(root.data, sort_keys=True, default=str).encode()).hexdigest()
     return Study(file=path, name=name, description=description, digest=digest, raw=root.data,
                  parameters=parameters, initial=initial, phases=phases, links=links, bounds_as_constraints=bac,
                  objective=objective, heuristic=heuristic, aidea=aidea, random=random, nlp=nlp,
@@ -92,13 +93,28 @@ class _ODEMeta:
         ev = FastODE(cls, options, 1)
         self.inputs = {k: m["units"] for k, m in ev.input_meta.items()}
         self.outputs = {k: m["units"] for k, m in ev.output_meta.items() if "." not in k}
+        self._out_meta = ev.output_meta
+        self.rates = ev.state_rate_sources()
+        self.states: dict[str, str | None] = {}  # the phase's states, filled as they are read
         self.domain = dict(getattr(cls, "input_domain", {}) or {})
 
+    def state_units(self, name):
+        """Units of a state: the ODE input's, else those its rate source declares (as the transcription does)."""
+        from mdo.transcription.numerics import _rate_units
+
+        if name in self.inputs:
+            return self.inputs[name]
+        if name in self.rates:
+            return _rate_units(self._out_meta[self.rates[name]])
+        return None
+
     def units(self, name):
+        if name in self.states:
+            return self.states[name]
         return self.inputs[name] if name in self.inputs else self.outputs.get(name)
 
     def knows(self, name):
-        return name in self.inputs or name in self.outputs
+        return name in self.states or name in self.inputs or name in self.outputs
 
 
 def _import_ode(sec: Section, key: str, raw: str):
@@ -160,9 +176,11 @@ def _phase(pn: str, sec: Section, raw_params: dict):
     interp = sec.take("control_interp", text(INTERPS), "pchip")
     states = []
     for name, s in sec.items("states"):
-        if name not in meta.inputs:
-            raise s.error(None, f"state {name!r} is not an input of the ODE; its inputs are {sorted(meta.inputs)}")
-        states.append(_bounds(s, name, meta.inputs[name], meta, defect_ref=True))
+        if name not in meta.inputs and name not in meta.rates:
+            raise s.error(None, f"state {name!r} is neither an input of the ODE nor has an output tagged "
+                                f"'dymos.state_rate_source:{name}'; its inputs are {sorted(meta.inputs)}")
+        meta.states[name] = meta.state_units(name)
+        states.append(_bounds(s, name, meta.states[name], meta, defect_ref=True))
     if not states:
         raise sec.error("states", "at least one state expected")
     controls = []
@@ -252,19 +270,25 @@ def _links(root: Section, phases):
 
 
 def _objective(sec: Section, phases, metas):
-    pn = sec.take("phase", text(tuple(phases)))
-    name = sec.take("name", text())
-    meta = metas[pn]
-    if not meta.knows(name):
-        raise sec.error("name", f"{name!r} is neither a state nor an output of phase {pn!r}'s ODE")
-    units = meta.units(name)
+    tw = sec.take("time_weight", number(), 0.0)
+    pn = sec.take("phase", text(tuple(phases)), None if tw else REQUIRED)
+    name = sec.take("name", text(), None if tw else REQUIRED)
+    if (pn is None) != (name is None):
+        raise sec.error("name" if name is None else "phase", "phase and name go together (the variable whose "
+                                                             "value is the objective)")
+    units = "s"
+    if name is not None:
+        meta = metas[pn]
+        if not meta.knows(name):
+            raise sec.error("name", f"{name!r} is neither a state nor an output of phase {pn!r}'s ODE")
+        units = meta.units(name)
     loc = sec.take("loc", text(("initial", "final")), "final")
     scale = sec.take("scale", number(), 1.0)
     offset = sec.take("offset", quantity(units), 0.0)
     ref = sec.take("ref", quantity(units, 0.0, strict_lower=True), 1.0)
-    label = sec.take("label", text(), f"{pn}.{loc}.{name}")
+    label = sec.take("label", text(), f"{pn}.{loc}.{name}" if name else "time")
     sec.done()
-    return Objective(pn, name, loc, scale, offset, ref, label, units)
+    return Objective(pn, name, loc, scale, offset, ref, label, units, tw)
 
 
 def _heuristic(sec: Section, phases, metas):
@@ -403,7 +427,8 @@ def describe(study: Study) -> str:
             lines.append(f"    constraint {c.name} {where}: lower {_fmt(c.lower)} upper {_fmt(c.upper)} "
                          f"equals {_fmt(c.equals)} {c.units or ''}")
     o = study.objective
-    lines.append(f"  objective {o.label}: {o.scale:g} * {o.phase}.{o.loc}.{o.name} + {o.offset:g} {o.units or ''}")
+    what = f"{o.scale:g} * {o.phase}.{o.loc}.{o.name}" if o.name else f"{o.time_weight:g} * total time"
+    lines.append(f"  objective {o.label}: {what} + {o.offset:g} {o.units or ''}")
     lines.append(f"  strategies: {', '.join(study.strategies)}")
     if study.aidea:
         a = study.aidea

@@ -110,14 +110,15 @@ class OutputsStudy:
 
 @dataclass
 class Objective:
-    phase: str
-    name: str
+    phase: str | None  # None with name None: the objective is time_weight * total time plus the offset
+    name: str | None
     loc: str = "final"
     scale: float = 1.0
     offset: float = 0.0
     ref: float = 1.0
     label: str = "objective"
     units: str | None = None
+    time_weight: float = 0.0
 
 
 @dataclass
@@ -125,7 +126,7 @@ class Study:
     file: str
     name: str
     description: str
-    digest: str  # sha256 of the file's bytes
+    digest: str  # sha256 of the study as read (base studies merged)
     raw: dict  # the YAML as read
     parameters: dict[str, tuple[float, str | None]]
     initial: dict[str, float]

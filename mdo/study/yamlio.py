@@ -6,6 +6,7 @@ the key (`phases.rocket.states.r.lower`), what was expected and what was found.
 from __future__ import annotations
 
 import difflib
+import os
 from typing import Any, Callable
 
 import yaml
@@ -25,6 +26,46 @@ class StudyError(InputError):
                                       key and f"key {key}") if p)
         ValueError.__init__(self, f"{where}: {message}" if where else message)
         self.file, self.line, self.key = file, line, key
+
+
+def load_study_yaml(path: str, _seen: tuple = ()) -> tuple[Any, dict[tuple, tuple[str, int]]]:
+    """load_yaml, with `extends: other.yaml` (relative to this file) merged under this file's keys: mappings
+    merge key by key, anything else replaces, and a key set to null removes the base's key."""
+    data, lines = load_yaml(path)
+    lines = {k: (path, v) for k, v in lines.items()}
+    if not isinstance(data, dict) or "extends" not in data:
+        return data, lines
+    base_rel = data.pop("extends")
+    if not isinstance(base_rel, str):
+        raise StudyError(f"a study file name expected, found {base_rel!r}", file=path, line=lines[("extends",)][1],
+                         key="extends")
+    base_path = os.path.normpath(os.path.join(os.path.dirname(path), base_rel))
+    if base_path in _seen or base_path == os.path.normpath(path):
+        raise StudyError(f"{base_rel} extends itself (through {' -> '.join(_seen)})", file=path,
+                         line=lines[("extends",)][1], key="extends")
+    if not os.path.isfile(base_path):
+        raise StudyError(f"the study it extends, {base_path}, does not exist", file=path,
+                         line=lines[("extends",)][1], key="extends")
+    base, base_lines = load_study_yaml(base_path, _seen + (os.path.normpath(path),))
+    return _merge(base, data, (), base_lines, lines), base_lines
+
+
+def _merge(base, over, path, lines, over_lines):
+    if not (isinstance(base, dict) and isinstance(over, dict)):
+        for k in [k for k in lines if k[:len(path)] == path]:
+            del lines[k]
+        lines.update({k: v for k, v in over_lines.items() if k[:len(path)] == path})
+        return over
+    out = dict(base)
+    for k, v in over.items():
+        if v is None:
+            out.pop(k, None)
+        else:
+            out[k] = _merge(base.get(k), v, path + (k,), lines, over_lines) if k in base else v
+            lines[path + (k,)] = over_lines[path + (k,)]
+            if k not in base:
+                lines.update({p: l for p, l in over_lines.items() if p[:len(path) + 1] == path + (k,)})
+    return out
 
 
 def load_yaml(path: str) -> tuple[Any, dict[tuple, int]]:
@@ -69,20 +110,22 @@ def _value(node, path, lines, loader, file):
 
 
 class Context:
-    """The file, its lines and the study's named constants, shared by every Section."""
+    """The file, where each key was written (file, line) and the study's named constants, shared by every
+    Section."""
 
-    def __init__(self, file: str, lines: dict[tuple, int]):
+    def __init__(self, file: str, lines: dict[tuple, tuple[str, int]]):
         self.file = file
         self.lines = lines
         self.constants: dict = {}
 
     def error(self, path: tuple, message: str) -> StudyError:
-        line = None
+        file, line = self.file, None
         for k in range(len(path), -1, -1):  # the nearest key that has a line
-            line = self.lines.get(tuple(path[:k]))
-            if line is not None:
+            where = self.lines.get(tuple(path[:k]))
+            if where is not None:
+                file, line = where
                 break
-        return StudyError(message, file=self.file, line=line, key=".".join(map(str, path)) or None)
+        return StudyError(message, file=file, line=line, key=".".join(map(str, path)) or None)
 
 
 class Section:
