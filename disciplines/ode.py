@@ -6,14 +6,17 @@ Execution order (all feed-forward, no solver needed):
     atmosphere (h -> T, p, rho, a)
     flow (v, a, rho -> mach, q)
     aero (alpha, mach, q, S_ref -> CL, CD, lift, drag)
-    propulsion: rocket (throttle, p, F_vac, Isp, A_e -> thrust, mdot)
-            or air-breathing (h, mach, throttle -> thrust, mdot, isp)
+    propulsion: rocket (throttle, p, F_vac, Isp, A_e, m, m_dry -> thrust, mdot)
+            or air-breathing (h, mach, throttle -> thrust_available, mdot_available, isp)
+               then depletion (thrust_available, mdot_available, m, m_dry -> thrust, mdot)
     eom (states, alpha, bank, thrust, lift, drag, mdot, g_r, g_phi -> state rates)
 
 Every variable is promoted under its own name, so the group's inputs are the states
 (r, lon, lat, v, gamma, chi, m), the controls (alpha, throttle, bank) and the static
-parameters (S_ref, and F_vac, Isp, A_e in rocket mode), and its outputs include the state rates
-(tagged for dymos), h, mach, q, thrust, lift, drag, rho, p, CL, CD (and isp in air-breathing mode).
+parameters (S_ref, m_dry, and F_vac, Isp, A_e in rocket mode), and its outputs include the state
+rates (tagged for dymos), h, mach, q, thrust, lift, drag, rho, p, CL, CD (and isp in air-breathing
+mode). Thrust and propellant flow fade to zero as m approaches m_dry (propellant depletion,
+disciplines.propulsion; option depletion_width).
 
 `python -m disciplines.ode` evaluates both modes at the paper's initial state and prints the rates.
 """
@@ -28,7 +31,7 @@ import openmdao.api as om
 from disciplines.aerodynamics import Aerodynamics, FlowConditions
 from disciplines.dynamics import EquationsOfMotion
 from disciplines.environment import WGS84_A, Altitude, Atmosphere, Gravity
-from disciplines.propulsion import AirbreathingEngine, Rocket
+from disciplines.propulsion import DEPLETION_WIDTH, AirbreathingEngine, PropellantDepletion, Rocket
 from mdo.errors import InputError
 
 MODES = ("airbreathing", "rocket")
@@ -38,6 +41,12 @@ CONTROLS = ("alpha", "throttle", "bank")
 
 class SpaceplaneODE(om.Group):
     """The spaceplane ODE for one propulsion mode ("airbreathing" or "rocket")."""
+
+    #: Values outside these (SI) ranges are physically impossible for the model: a study that sets a bound,
+    #: an initial value, a parameter or a control-law value outside them is rejected when it is read.
+    input_domain = {"r": (0.0, None), "v": (0.0, None), "m": (0.0, None), "throttle": (0.0, 1.0),
+                    "S_ref": (0.0, None), "F_vac": (0.0, None), "Isp": (0.0, None), "A_e": (0.0, None),
+                    "m_dry": (0.0, None)}
 
     def __init__(self, num_nodes=1, mode="airbreathing", smooth_atmosphere=True, **kwargs):
         super().__init__(num_nodes=num_nodes, mode=mode, smooth_atmosphere=smooth_atmosphere, **kwargs)
@@ -51,6 +60,8 @@ class SpaceplaneODE(om.Group):
                              desc="options passed to Aerodynamics (preset, single parameters)")
         self.options.declare("engine_options", types=dict, default={},
                              desc="options passed to AirbreathingEngine (preset, single parameters)")
+        self.options.declare("depletion_width", types=(int, float), default=DEPLETION_WIDTH,
+                             desc="kg above the dry mass over which thrust and propellant flow fade to zero")
 
     def setup(self):
         nn = self.options["num_nodes"]
@@ -63,10 +74,15 @@ class SpaceplaneODE(om.Group):
                            promotes=["*"])
         self.add_subsystem("flow", FlowConditions(num_nodes=nn), promotes=["*"])
         self.add_subsystem("aero", Aerodynamics(num_nodes=nn, **self.options["aero_options"]), promotes=["*"])
+        width = self.options["depletion_width"]
         if mode == "rocket":
-            self.add_subsystem("propulsion", Rocket(num_nodes=nn), promotes=["*"])
+            self.add_subsystem("propulsion", Rocket(num_nodes=nn, depletion_width=width), promotes=["*"])
         else:
+            # the engine FMU knows nothing of the vehicle's mass: depletion follows it
             self.add_subsystem("propulsion", AirbreathingEngine(num_nodes=nn, **self.options["engine_options"]),
+                               promotes_inputs=["*"],
+                               promotes_outputs=[("thrust", "thrust_available"), ("mdot", "mdot_available"), "*"])
+            self.add_subsystem("depletion", PropellantDepletion(num_nodes=nn, depletion_width=width),
                                promotes=["*"])
         self.add_subsystem("eom", EquationsOfMotion(num_nodes=nn), promotes=["*"])
         # Defaults where several components share one promoted input.
@@ -75,6 +91,7 @@ class SpaceplaneODE(om.Group):
         self.set_input_defaults("v", np.full(nn, 400.0), units="m/s")
         self.set_input_defaults("alpha", np.zeros(nn), units="rad")
         self.set_input_defaults("throttle", np.ones(nn), units=None)
+        self.set_input_defaults("m", np.full(nn, 2.47e5), units="kg")
 
 
 # The paper's initial state (DESIGN.md section 5) and the heuristic phase-1 controls.

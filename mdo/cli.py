@@ -170,6 +170,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if "OPENMDAO_WORKDIR" not in os.environ:
+        # OpenMDAO's per-problem folders (coloring files) would otherwise land in the user's working directory
+        import atexit
+        import shutil
+        import tempfile
+
+        os.environ["OPENMDAO_WORKDIR"] = tempfile.mkdtemp(prefix="mdo-openmdao-")
+        atexit.register(shutil.rmtree, os.environ["OPENMDAO_WORKDIR"], True)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(levelname)s %(name)s: %(message)s")
     if not args.verbose and args.command != "fmu":

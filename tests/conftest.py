@@ -4,9 +4,14 @@ Plain helper functions shared by several test modules live in tests/helpers.py.
 """
 from __future__ import annotations
 
+import os
 import tempfile
 
 import pytest
+
+# OpenMDAO writes each problem's coloring files and reports under <workdir>/<problem name>_out: keep them out
+# of the working tree (a subprocess a test starts inherits this too)
+os.environ.setdefault("OPENMDAO_WORKDIR", tempfile.mkdtemp(prefix="mdo-tests-openmdao-"))
 
 
 @pytest.fixture(scope="module")

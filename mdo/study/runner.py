@@ -9,6 +9,7 @@ worker process that dies under it) is recorded as that run's failure and the oth
 from __future__ import annotations
 
 import logging
+import os
 import signal
 import sys
 import time
@@ -171,6 +172,10 @@ def run_study(study: Study, strategies=None, runs=None, seed=None, workers: int 
 
     old = signal.signal(signal.SIGTERM, _on_sigterm)
     interrupted = False
+    # OpenMDAO's per-problem folders (coloring files) go into the results, not the caller's working directory
+    workdir = os.environ.get("OPENMDAO_WORKDIR")
+    if workdir is None:
+        os.environ["OPENMDAO_WORKDIR"] = rd.sub("openmdao")
     try:
         run_tasks(execute, todo, workers=workers, on_result=finished)
     except KeyboardInterrupt:
@@ -178,6 +183,8 @@ def run_study(study: Study, strategies=None, runs=None, seed=None, workers: int 
         _log.warning("interrupted: the finished runs are saved in %s; `--resume` continues", out)
     finally:
         signal.signal(signal.SIGTERM, old)
+        if workdir is None:
+            del os.environ["OPENMDAO_WORKDIR"]
         if bar is not None:
             bar.close()
     summary = write_summary(study, rd, [t.run_id for t in tasks])

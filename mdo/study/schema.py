@@ -8,6 +8,7 @@ end); bounds, initial values, parameters and control-law values outside it are r
 """
 from __future__ import annotations
 
+import difflib
 import hashlib
 import importlib
 import json
@@ -98,6 +99,12 @@ class _ODEMeta:
         self.states: dict[str, str | None] = {}  # the phase's states, filled as they are read
         self.domain = dict(getattr(cls, "input_domain", {}) or {})
 
+    def __copy__(self):
+        new = object.__new__(_ODEMeta)
+        new.__dict__.update(self.__dict__)
+        new.states = {}
+        return new
+
     def state_units(self, name):
         """Units of a state: the ODE input's, else those its rate source declares (as the transcription does)."""
         from mdo.transcription.numerics import _rate_units
@@ -115,6 +122,20 @@ class _ODEMeta:
 
     def knows(self, name):
         return name in self.states or name in self.inputs or name in self.outputs
+
+
+_META_CACHE: dict = {}
+
+
+def _ode_meta(cls, options) -> "_ODEMeta":
+    """The ODE's variables and units, set up once per (class, options) in a process (a study is often read
+    many times: by each worker, by `mdo report`); each study gets its own copy for its states."""
+    import copy
+
+    key = (cls, repr(sorted(options.items())))
+    if key not in _META_CACHE:
+        _META_CACHE[key] = _ODEMeta(cls, options)
+    return copy.copy(_META_CACHE[key])
 
 
 def _import_ode(sec: Section, key: str, raw: str):
@@ -160,11 +181,13 @@ def _phase(pn: str, sec: Section, raw_params: dict):
     options = dict(opts_sec.data)
     opts_sec.used = set(options)
     try:
-        meta = _ODEMeta(cls, options)
+        meta = _ode_meta(cls, options)
     except InputError as err:
-        raise sec.error("ode", f"the ODE could not be set up with these options: {err}") from None
+        raise sec.ctx.error(_culprit(sec.path, options, err), f"the ODE could not be set up with these "
+                                                              f"options: {err}") from None
     except Exception as err:  # a missing FMU, a bad option: the model's own message
-        raise sec.error("ode", f"the ODE could not be set up: {type(err).__name__}: {err}") from None
+        raise sec.ctx.error(_culprit(sec.path, options, err), f"the ODE could not be set up: "
+                                                              f"{type(err).__name__}: {err}") from None
     nseg = sec.take("segments", integer(1))
     nc = sec.take("control_nodes", integer(2), 3)
     steps = sec.take("steps_per_segment", integer(1), 10)
@@ -210,6 +233,28 @@ def _phase(pn: str, sec: Section, raw_params: dict):
     ph = PhaseStudy(pn, sec.data["ode"], cls, options, nseg, nc, steps, npath, method, interp, states, controls,
                     duration, plist, path_cons, boundary, validity)
     return ph, meta
+
+
+def _culprit(phase_path: tuple, options: dict, err: Exception) -> tuple:
+    """The key path of the ODE option the set-up error is about (the option its key names, or the one whose
+    text value, a file name, the message quotes); the phase's `ode` when none can be told."""
+    key, msg = getattr(err, "key", None), str(err)
+
+    def walk(d, path):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                yield from walk(v, path + (k,))
+            else:
+                yield path + (k,), k, v
+
+    leaves = list(walk(options, phase_path + ("ode_options",)))
+    for path, k, v in leaves:
+        if key is not None and k == key:
+            return path
+    for path, k, v in leaves:
+        if isinstance(v, str) and len(v) > 2 and v in msg:
+            return path
+    return phase_path + ("ode",)
 
 
 def _constraint(sec: Section, name, meta: _ODEMeta, enforce=False, loc=None, equals=False):
@@ -263,10 +308,18 @@ def _links(root: Section, phases):
         raise root.error("links", f"a list of [phase, next phase] pairs expected, found {raw!r}")
     out = []
     for i, pair in enumerate(raw):
-        if not (isinstance(pair, list) and len(pair) == 2 and all(p in phases for p in pair)):
+        if not (isinstance(pair, list) and len(pair) == 2):
             raise root.ctx.error(("links", i), f"a pair of phase names from {names} expected, found {pair!r}")
+        for j, p in enumerate(pair):
+            if p not in phases:
+                raise root.ctx.error(("links", i, j), _no_phase(p, phases))
         out.append(tuple(pair))
     return out
+
+
+def _no_phase(name, phases) -> str:
+    near = difflib.get_close_matches(str(name), list(phases), n=1)
+    return f"no phase {name!r}" + (f"; did you mean {near[0]!r}?" if near else "") + f" (phases: {', '.join(phases)})"
 
 
 def _objective(sec: Section, phases, metas):
@@ -295,7 +348,7 @@ def _heuristic(sec: Section, phases, metas):
     laws = {}
     for pn, law in sec.items("laws"):
         if pn not in phases:
-            raise law.error(None, f"no phase {pn!r}; phases are {list(phases)}")
+            raise law.error(None, _no_phase(pn, phases))
         ph, meta = phases[pn], metas[pn]
         ctl = {}
         csec = law.sub("controls", required=True)
@@ -313,6 +366,9 @@ def _heuristic(sec: Section, phases, metas):
                 _in_domain(csec, c.name, meta, c.name, ctl[c.name], "control-law value")
         csec.done()
         maxd = law.take("max_duration", quantity("s", 0.0, strict_lower=True))
+        for c, v in ctl.items():
+            if isinstance(v, tuple):
+                _in_domain(csec, c, meta, c, v[0] + v[1] * maxd, f"control-law value at max_duration ({maxd:g} s)")
         stops = []
         ssec = law.sub("stop_when")
         for var, cond in ssec.data.items():
@@ -342,8 +398,16 @@ def _aidea(sec: Section):
     opts = dict(osec.data)
     osec.used = set(opts)
     if opts:
+        import dataclasses
+
         from mdo.optimize.options import AIDEAOptions
 
+        known = sorted(f.name for f in dataclasses.fields(AIDEAOptions)) + ["preset"]
+        for k in opts:
+            if k not in known:
+                near = difflib.get_close_matches(k, known, n=1)
+                raise osec.error(k, f"unknown AIDEA option {k!r}" + (f"; did you mean {near[0]!r}?" if near else
+                                                                     f"; known options: {', '.join(known)}"))
         try:
             AIDEAOptions.from_any(dict(opts, max_evals=a.max_evals), a.preset).resolved(10)
         except InputError as err:
@@ -377,8 +441,10 @@ def _certification(sec: Section, phases, metas):
         tsec.used.add(name)
         pn, _, var = name.rpartition(".")
         pn = pn or last
-        if pn not in phases or not metas[pn].knows(var):
-            raise tsec.error(name, f"a state or output of phase {pn!r} expected, found {var!r}")
+        if pn not in phases:
+            raise tsec.error(name, _no_phase(pn, phases))
+        if not metas[pn].knows(var):
+            raise tsec.error(name, f"{var!r} is neither a state nor an output of phase {pn!r}'s ODE")
         tols[f"{pn}.final:{var}"] = quantity(metas[pn].units(var), 0.0, strict_lower=True)(tsec, name, raw)
     c = CertificationStudy(
         final_tolerances=tols, max_violation=sec.take("max_violation", number(0.0), 1e-3),
