@@ -322,7 +322,7 @@ class _Run:
 
     def _log_generation(self, p, g, strategy, cr, f, spreads, bf):
         finite = p.fpop[np.isfinite(p.fpop)]
-        info = dict(generation=self.generation, run=p.run, run_generation=g, population=p.index,
+        info = dict(generation=self.generation, run=p.run, run_generation=g, population=p.index, iglob=p.iglob,
                     nfev=self.ev.nfev, best=bf, best_ever=self.ev.best_f,
                     mean=float(finite.mean()) if finite.size else np.inf,
                     spread=spreads[-1], spread_ratio=spreads[-1] / max(max(spreads), 1e-300),
@@ -537,7 +537,7 @@ def aidea(fun: Callable, lower, upper, *, options: AIDEAOptions | Mapping[str, A
     options: a dict or AIDEAOptions overriding the preset (see `mdo.optimize.options`).
     seed: an int or a numpy Generator; the same seed gives the same run.
     callback: called after every DE generation with a dict (generation, run, population,
-    nfev, best, best_ever, best_x, mean, spread, spread_ratio, cr_mean, cr_std, f_mean,
+    iglob (the population's global restarts so far), nfev, best, best_ever, best_x, mean, spread, spread_ratio, cr_mean, cr_std, f_mean,
     f_std, strategy); returning True stops the run.
     Bad bounds or options raise InputError (a ValueError) before any evaluation.
     """

@@ -1,0 +1,133 @@
+"""The constrained local search against the penalty version, on Hock-Schittkowski 71 and a 2-D problem.
+
+HS71: min x1 x4 (x1 + x2 + x3) + x3, x1 x2 x3 x4 >= 25, x1^2 + x2^2 + x3^2 + x4^2 = 40, 1 <= x <= 5;
+f* = 17.0140173 at (1, 4.7429994, 3.8211503, 1.3794082) (Hock & Schittkowski 1981, problem 71).
+"""
+import numpy as np
+import pytest
+
+from mdo.errors import InputError
+from mdo.optimize import aidea
+from mdo.optimize.local_search import fd_gradient, fd_points, local_search, method_name
+from mdo.optimize.penalty import PenaltyLayout
+
+HS71_F = 17.0140173
+HS71_X = np.array([1.0, 4.7429994, 3.8211503, 1.3794082])
+LO, HI = np.ones(4), 5 * np.ones(4)
+
+
+def hs71_layout(w=100.0):
+    return PenaltyLayout(["prod", "sumsq"], [slice(0, 1), slice(1, 2)], np.array([25.0, -np.inf]),
+                         np.array([np.inf, np.inf]), np.array([np.nan, 40.0]), np.array([False, False]), 0.0, w)
+
+
+def hs71(x):
+    f = x[:, 0] * x[:, 3] * (x[:, 0] + x[:, 1] + x[:, 2]) + x[:, 2]
+    g = np.column_stack([np.prod(x, axis=1), np.sum(x ** 2, axis=1)])
+    return f, g
+
+
+def counted(layout, calls):
+    def full(x):
+        calls.append(len(x))
+        f, g = hs71(x)
+        return layout(f, g), f, g
+    return full
+
+
+@pytest.mark.parametrize("x0", [[1.0, 5.0, 5.0, 1.0], [2.0, 2.0, 2.0, 2.0], [4.0, 1.5, 3.0, 2.0]])
+def test_constrained_slsqp_converges_on_hs71_where_slsqp_on_the_penalty_does_not(x0):
+    lay = hs71_layout()
+    x0 = np.array(x0)
+    calls = []
+    full = counted(lay, calls)
+    phi0 = full(x0[None])[0][0]
+    calls.clear()
+    con = local_search(full, x0, phi0, LO, HI, 2000, layout=lay)
+    assert con.nfev == sum(calls) <= 2000
+    f, g = hs71(con.x[None])
+    assert f[0] == pytest.approx(HS71_F, abs=2e-5)
+    assert g[0, 0] >= 25 - 1e-5 and g[0, 1] == pytest.approx(40.0, abs=1e-5)
+    assert np.allclose(con.x, HS71_X, atol=1e-3)
+    # the result is judged by the penalty: con.fun is phi at con.x
+    assert con.fun == pytest.approx(lay(f, g)[0], abs=0)
+    # the same solver on the (non-smooth) penalty stops far from the optimum from the same start
+    pen = local_search(lambda x: full(x)[0], x0, phi0, LO, HI, 2000)
+    assert pen.fun > HS71_F + 0.3
+
+
+def test_gradient_stencil_is_one_call_and_the_budget_is_never_exceeded():
+    lay = hs71_layout()
+    for budget in (1, 5, 9, 10, 30, 77):
+        calls = []
+        full = counted(lay, calls)
+        res = local_search(full, np.array([2.0, 2.0, 2.0, 2.0]), 1e9, LO, HI, budget, layout=lay)
+        assert res.nfev == sum(calls) <= budget and res.n_calls == len(calls)
+        # every call is a single point (line search) or a whole stencil of 2 D = 8 points
+        assert set(calls) <= {1, 8}
+
+
+def test_nelder_mead_on_the_penalty_is_derivative_free_and_counted():
+    lay = hs71_layout()
+    calls = []
+    full = counted(lay, calls)
+    x0 = np.array([1.0, 5.0, 5.0, 1.0])
+    phi0 = full(x0[None])[0][0]
+    calls.clear()
+    res = local_search(lambda x: full(x)[0], x0, phi0, LO, HI, 3000, method="nelder-mead")
+    assert set(calls) == {1} and res.nfev == sum(calls) <= 3000
+    assert res.fun < phi0 and np.all(res.x >= LO) and np.all(res.x <= HI)
+
+
+def test_failed_points_do_not_stop_the_constrained_search():
+    # 2-D: min x + y s.t. x^2 + y^2 <= 1 -> (-1/sqrt2, -1/sqrt2); the model fails for x > 0.5
+    lay = PenaltyLayout(["c"], [slice(0, 1)], np.array([-np.inf]), np.array([1.0]), np.array([np.nan]),
+                        np.array([False]), 0.0, 10.0)
+
+    def full(x):
+        f = x[:, 0] + x[:, 1]
+        g = (x ** 2).sum(axis=1, keepdims=True)
+        f = np.where(x[:, 0] > 0.5, np.nan, f)
+        g = np.where(x[:, :1] > 0.5, np.nan, g)
+        return lay(f, g), f, g
+
+    x0 = np.array([0.45, 0.3])
+    res = local_search(full, x0, full(x0[None])[0][0], -2 * np.ones(2), 2 * np.ones(2), 500, layout=lay)
+    assert res.x == pytest.approx([-2 ** -0.5, -2 ** -0.5], abs=1e-4)
+
+
+def test_fd_gradient_falls_back_to_one_sided_where_a_point_fails():
+    x = np.array([0.3, 0.5])
+    lo, hi = np.zeros(2), np.ones(2)
+    pts, h, scheme = fd_points(x, lo, hi)
+    vals = np.sin(pts[:, 0]) + pts[:, 1] ** 2
+    vals[1] = np.nan  # the backward point of x0 failed
+    g = fd_gradient(np.sin(0.3) + 0.25, vals, h, scheme)
+    assert g[0] == pytest.approx(np.cos(0.3), rel=1e-4)  # forward difference, first order
+    assert g[1] == pytest.approx(1.0, rel=1e-7)
+
+
+def test_local_search_option_values():
+    assert method_name(True) == "slsqp" and method_name(False) is None
+    assert method_name("Nelder-Mead") == "nelder-mead"
+    with pytest.raises(InputError) as err:
+        method_name("bfgs")
+    assert err.value.key == "local_search"
+    with pytest.raises(InputError):
+        aidea(lambda x: x.sum(axis=1), [0, 0], [1, 1], options={"local_search": "bfgs"})
+
+
+def test_aidea_with_constraints_solves_hs71():
+    lay = hs71_layout()
+
+    def fun(x):
+        return hs71(x)
+
+    res = aidea(fun, LO, HI, constraints=lay, options={"max_evals": 4000}, seed=0)
+    f, g = hs71(res.x[None])
+    assert res.nfev <= 4000
+    assert f[0] == pytest.approx(HS71_F, abs=1e-4) and g[0, 0] >= 25 - 1e-4
+    assert abs(g[0, 1] - 40) < 1e-4
+    # the same run on the penalty alone (no constraint information for the local search) ends worse
+    pen = aidea(lambda x: lay(*hs71(x)), LO, HI, options={"max_evals": 4000}, seed=0)
+    assert pen.fun > res.fun + 1e-3
