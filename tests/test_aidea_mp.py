@@ -5,7 +5,7 @@ from scipy.spatial.distance import cdist
 
 from mdo.errors import InputError
 from mdo.optimize import AIDEAOptions, aidea
-from mdo.optimize.aidea import _Population, _Run
+from mdo.optimize.aidea import _Run
 from mdo.optimize.penalty import PenaltyLayout
 
 
