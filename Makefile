@@ -23,8 +23,9 @@ setup: $(STAMP) fmus
 fmus: $(STAMP)
 	$(VENV)/bin/mdo fmu build
 
+# The main job: the paper's study with small budgets (heuristic, AIDEA, random starts), results in results/
 run: setup
-	$(PY) -m disciplines.ode
+	$(VENV)/bin/mdo run studies/ssto_ascent_quick.yaml
 
 test: setup
 	$(PY) -m pytest -q -m "not slow" $(PYTEST_ARGS)

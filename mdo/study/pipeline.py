@@ -8,6 +8,8 @@ durations). An NLP that does not converge ends the rounds: a finer grid does not
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import os
 import time
@@ -74,7 +76,10 @@ def solve_guess(study: Study, guess: dict, reshoot: bool = True, recorder_dir: s
         start = single_to_multiple(traj, guess) if (reshoot and k == 0) else guess
         set_guess(prob, traj, start)
         t_nlp = time.perf_counter()
-        prob.run_driver()
+        with contextlib.redirect_stdout(io.StringIO()) as said:  # scipy's banner: the result is logged below
+            prob.run_driver()
+        if said.getvalue().strip():
+            _log.debug("%s: the driver said: %s", label, said.getvalue().strip())
         res = prob.driver.result
         evals += int(getattr(res, "model_evals", 0) or 0)
         devals += int(getattr(res, "deriv_evals", 0) or 0)

@@ -280,6 +280,10 @@ def table_md(summary: dict) -> str:
             cert = f"{len(objs)}/{len(r['solutions'])}" if r["status"] == "ok" else f"failed: {r['error']}"
             lines.append(f"| {r['run']} | {r.get('seed') if r.get('seed') is not None else '-'} | {cert} | {mn} | "
                          f"{me} | {mx} | {int(r.get('evals') or 0) / 1e5:.4g} | {float(r.get('wall_s') or 0):.1f} |")
+        notes = [f"- {x['id']} ({x['label']}): " + (x.get("error") or "; ".join(x.get("reasons") or []))
+                 for r in summary["runs"] if r["strategy"] == s for x in r["solutions"] if not x.get("certified")]
+        if notes:
+            lines += ["", "Not certified:"] + notes
         best = st["best_objective"]
         lines += ["", f"{st['certified_runs']}/{st['runs']} runs certified" + (f" of {st['planned']} planned"
                   if st["planned"] != st["runs"] else "") + (f"; best {best:.1f} {units}" if best is not None else "")
