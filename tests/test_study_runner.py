@@ -115,6 +115,26 @@ def test_resume_after_sigkill_equals_an_uninterrupted_run(tmp_path):
     assert _strip(res["strategies"]) == _strip(ref["strategies"])
 
 
+def test_sigterm_stops_cleanly_and_keeps_the_finished_runs(tmp_path):
+    out = tmp_path / "term"
+    cmd = [sys.executable, "-m", "mdo.cli", "run", BRACH, "--strategy", "random", "--runs", "8", "--out", str(out)]
+    p = subprocess.Popen(cmd, env=_env(), cwd=str(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    t0 = time.time()
+    while time.time() - t0 < 120:
+        if (out / "runs").is_dir() and len(list((out / "runs").glob("random_*.json"))) >= 1:
+            break
+        time.sleep(0.05)
+    p.send_signal(signal.SIGTERM)
+    stdout, stderr = p.communicate(timeout=120)
+    assert p.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["interrupted"] and not s["complete"]
+    kept = {f.stem for f in (out / "runs").glob("random_*.json")}
+    assert kept and {r["run"] for r in s["runs"]} == kept
+
+
 def test_resume_refuses_the_results_of_another_study(tmp_path):
     from mdo.errors import InputError
 

@@ -187,9 +187,7 @@ def run_study(study: Study, strategies=None, runs=None, seed=None, workers: int 
             del os.environ["OPENMDAO_WORKDIR"]
         if bar is not None:
             bar.close()
-    summary = write_summary(study, rd, [t.run_id for t in tasks])
-    summary["interrupted"] = interrupted
-    return summary
+    return write_summary(study, rd, [t.run_id for t in tasks], interrupted=interrupted)
 
 
 def _fmt(v):
@@ -208,7 +206,8 @@ def versions() -> dict:
             "scipy": scipy.__version__, "openmdao": openmdao.__version__, "fmpy": fmpy.__version__}
 
 
-def write_summary(study: Study, rd: "R.ResultsDir", run_ids: list[str] | None = None) -> dict:
+def write_summary(study: Study, rd: "R.ResultsDir", run_ids: list[str] | None = None,
+                  interrupted: bool = False) -> dict:
     """summary.json, runs.csv and table.md from the saved runs (the planned ones, in plan order)."""
     saved = rd.finished_runs()
     ids = run_ids if run_ids is not None else sorted(saved)
@@ -237,7 +236,7 @@ def write_summary(study: Study, rd: "R.ResultsDir", run_ids: list[str] | None = 
                          "description": study.description, "objective": study.objective.label,
                          "objective_units": study.objective.units},
                "versions": versions(), "strategies": per, "best": best,
-               "complete": all(i in saved for i in ids), "runs": runs}
+               "complete": all(i in saved for i in ids), "interrupted": interrupted, "runs": runs}
     R.write_json(rd.sub("summary.json"), summary)
     _runs_csv(rd, runs)
     R.atomic_write(rd.sub("table.md"), table_md(summary))
