@@ -72,6 +72,8 @@ def _phase(name, cfg, steps, npath, method, interp, strict_speed, v_f, fd_in_com
     ph.add_control("throttle", lower=cfg["throttle"][0], upper=cfg["throttle"][1], ref=1.0)
     ph.set_duration_bounds(cfg["dt"][0], cfg["dt"][1], ref=100.0)
     ph.add_parameter("S_ref", 300.0, units="m**2")
+    # thrust and propellant flow fade to zero at the dry mass (propellant depletion)
+    ph.add_parameter("m_dry", M_DRY, units="kg")
     if cfg["mode"] == "rocket":
         ph.add_parameter("F_vac", 4.0e6, units="N")
         ph.add_parameter("Isp", 450.0, units="s")

@@ -22,6 +22,22 @@ Out-of-range inputs (documented; nothing raises at run time for state or control
   (x^2)^(n/2), so a negative Mach (negative x) gives a negative, smooth f_cap and thrust instead
   of NaN; tau outside [0, 1] just extends the linear laws. The atmosphere is finite for every
   finite altitude (environment.us76).
+
+Propellant depletion (both engines): a vehicle cannot burn its structure. Thrust and propellant
+flow are multiplied by a factor f(m) that goes from 1 to 0 as the vehicle mass m falls to the
+dry mass m_dry,
+
+    s = clip((m - m_dry) / w, 0, 1),   f = s^3 (10 - 15 s + 6 s^2)   (quintic smoothstep, C2)
+
+so f = 1 exactly for m >= m_dry + w (results there are unchanged, bit for bit), f = 0 for
+m <= m_dry, and f is twice continuously differentiable in m and m_dry. m_dry is an input of
+shape (1,) in kg (a phase parameter or the vehicle model's dry mass); the width w is the
+option `depletion_width` (kg, default 100 kg: about 0.1 s of the rocket at full throttle). The
+rocket applies it inside `Rocket`; the air-breathing engine is an FMU, so `PropellantDepletion`
+applies the same factor to its thrust and fuel flow (the SpaceplaneODE wires it after the FMU).
+A fixed-step integrator with steps far longer than w / mdot steps over the transition: the mass
+then ends up to about one step's propellant below m_dry, stays there (f = 0), and the trajectory's
+burnout-mass constraint m_final >= m_dry reports the difference.
 """
 from __future__ import annotations
 
@@ -46,15 +62,60 @@ AB_PARAMETERS = tuple(AB_SABRE)
 _G0 = np.array(G0)              # 0-d: as a ufunc operand it skips the Python-scalar conversion
 
 
+#: Default dry mass (kg) of the depletion model: the ascent vehicle's (VehicleMass defaults).
+M_DRY_DEFAULT = 50.1e3
+#: Default width (kg) of the depletion transition.
+DEPLETION_WIDTH = 100.0
+
+
 @jitable
-def _rocket(tau, p, f_vac, isp, a_e, g0):
+def depletion_factor(m, m_dry, width, minimum, maximum):
+    """f(m) of the module docstring and df/dm, in either arithmetic: minimum, maximum are
+    np.minimum / np.maximum (arrays, complex step, compiled code) or the builtins min / max
+    (one node's floats). df/dm_dry = -df/dm."""
+    s = maximum(minimum((m - m_dry) / width, 1.0), 0.0)
+    f = s * s * s * (10.0 + s * (6.0 * s - 15.0))
+    q = s * (1.0 - s)
+    return f, 30.0 * q * q / width
+
+
+@jitable
+def _rocket(tau, p, f_vac, isp, a_e, m, m_dry, g0, width, minimum, maximum):
     """Thrust and propellant flow, in either arithmetic."""
-    return tau * (f_vac - p * a_e), tau * f_vac / (g0 * isp)
+    f = depletion_factor(m, m_dry, width, minimum, maximum)[0]
+    ft = f * tau  # f = 1 exactly away from the dry mass: the same products as without depletion
+    return ft * (f_vac - p * a_e), ft * f_vac / (g0 * isp)
 
 
 @jitable
-def _isp_positive(tau, p, f_vac, isp, a_e):
+def _isp_positive(tau, p, f_vac, isp, a_e, m, m_dry):
     return isp > 0.0
+
+
+@jitable
+def _deplete(thrust, mdot, m, m_dry, width, minimum, maximum):
+    f = depletion_factor(m, m_dry, width, minimum, maximum)[0]
+    return f * thrust, f * mdot
+
+
+def declare_depletion_options(options) -> None:
+    options.declare("depletion_width", types=(int, float), default=DEPLETION_WIDTH,
+                    desc="width (kg) over which thrust and propellant flow fade to zero above the dry mass")
+
+
+def depletion_width(options) -> float:
+    """The checked `depletion_width` option (InputError naming it)."""
+    w = float(options["depletion_width"])
+    if not (np.isfinite(w) and w > 0.0):
+        raise InputError(f"depletion_width must be a finite positive mass in kg, found {w!r}",
+                         key="depletion_width")
+    return w
+
+
+def _add_depletion_inputs(comp, nn):
+    comp.add_input("m", val=np.full(nn, 2.47e5), units="kg", desc="vehicle mass")
+    comp.add_input("m_dry", val=M_DRY_DEFAULT, shape=(1,), units="kg", desc="dry mass: no propellant left below it",
+                   tags=["dymos.static_target"])
 
 
 class Rocket(NodeComponent):
@@ -62,15 +123,19 @@ class Rocket(NodeComponent):
 
     def initialize(self):
         super().initialize()
+        declare_depletion_options(self.options)
 
     def setup(self):
         nn = self.options["num_nodes"]
+        self._width = depletion_width(self.options)
+        self._width_arr = np.array(self._width)
         self.add_input("throttle", val=np.ones(nn), units=None, desc="throttle setting tau")
         self.add_input("p", val=np.zeros(nn), units="Pa", desc="ambient pressure")
         static = ["dymos.static_target"]
         self.add_input("F_vac", val=4.0e6, shape=(1,), units="N", desc="vacuum thrust at full throttle", tags=static)
         self.add_input("Isp", val=450.0, shape=(1,), units="s", desc="vacuum specific impulse", tags=static)
         self.add_input("A_e", val=7.0, shape=(1,), units="m**2", desc="total nozzle exit area", tags=static)
+        _add_depletion_inputs(self, nn)
         self.add_output("thrust", val=np.zeros(nn), units="N", desc="net thrust along body x")
         self.add_output("mdot", val=np.zeros(nn), units="kg/s", desc="propellant mass flow (positive)")
         ar, zc = np.arange(nn), np.zeros(nn, dtype=int)
@@ -78,6 +143,8 @@ class Rocket(NodeComponent):
         self.declare_partials("thrust", ["F_vac", "A_e"], rows=ar, cols=zc)
         self.declare_partials("mdot", "throttle", rows=ar, cols=ar)
         self.declare_partials("mdot", ["F_vac", "Isp"], rows=ar, cols=zc)
+        self.declare_partials(["thrust", "mdot"], "m", rows=ar, cols=ar)
+        self.declare_partials(["thrust", "mdot"], "m_dry", rows=ar, cols=zc)
         self._one = nn == 1
 
     @staticmethod
@@ -90,29 +157,85 @@ class Rocket(NodeComponent):
     def compute(self, inputs, outputs):
         tau, p = inputs["throttle"], inputs["p"]
         f_vac, isp, a_e = inputs["F_vac"], inputs["Isp"], inputs["A_e"]
+        m, m_dry = inputs["m"], inputs["m_dry"]
         self._check_isp(isp)
-        x = one_real_node(tau, p, f_vac, isp, a_e) if self._one else None
+        x = one_real_node(tau, p, f_vac, isp, a_e, m, m_dry) if self._one else None
         if x is not None:      # one node: float arithmetic (Isp > 0 is checked, so no division by zero)
-            outputs["thrust"], outputs["mdot"] = node_arrays(*_rocket(*x, G0))
+            outputs["thrust"], outputs["mdot"] = node_arrays(*_rocket(*x, G0, self._width, min, max))
             return
-        outputs["thrust"], outputs["mdot"] = _rocket(tau, p, f_vac, isp, a_e, _G0)
+        outputs["thrust"], outputs["mdot"] = _rocket(tau, p, f_vac, isp, a_e, m, m_dry, _G0, self._width_arr,
+                                                     np.minimum, np.maximum)
 
     def point_kernel(self):
         # a non-positive Isp fails the validity test, so the general compute raises its InputError
-        return PointKernel(_rocket, ("throttle", "p", "F_vac", "Isp", "A_e"), ("thrust", "mdot"), (G0,),
-                           valid=_isp_positive)
+        return PointKernel(_rocket, ("throttle", "p", "F_vac", "Isp", "A_e", "m", "m_dry"), ("thrust", "mdot"),
+                           (G0, self._width, np.minimum, np.maximum), valid=_isp_positive)
 
     def compute_partials(self, inputs, partials):
         tau, p = inputs["throttle"], inputs["p"]
         f_vac, isp, a_e = inputs["F_vac"], inputs["Isp"], inputs["A_e"]
         self._check_isp(isp)
-        partials["thrust", "throttle"] = f_vac - p * a_e
-        partials["thrust", "p"] = -tau * a_e
-        partials["thrust", "F_vac"] = tau
-        partials["thrust", "A_e"] = -tau * p
-        partials["mdot", "throttle"] = f_vac / (G0 * isp)
-        partials["mdot", "F_vac"] = tau / (G0 * isp)
-        partials["mdot", "Isp"] = -tau * f_vac / (G0 * isp * isp)
+        f, dfdm = depletion_factor(inputs["m"], inputs["m_dry"], self._width_arr, np.minimum, np.maximum)
+        net = f_vac - p * a_e
+        flow = f_vac / (G0 * isp)
+        ft = f * tau
+        partials["thrust", "throttle"] = f * net
+        partials["thrust", "p"] = -ft * a_e
+        partials["thrust", "F_vac"] = ft
+        partials["thrust", "A_e"] = -ft * p
+        partials["mdot", "throttle"] = f * flow
+        partials["mdot", "F_vac"] = ft / (G0 * isp)
+        partials["mdot", "Isp"] = -ft * flow / isp
+        partials["thrust", "m"] = dfdm * tau * net
+        partials["thrust", "m_dry"] = -dfdm * tau * net
+        partials["mdot", "m"] = dfdm * tau * flow
+        partials["mdot", "m_dry"] = -dfdm * tau * flow
+
+
+class PropellantDepletion(NodeComponent):
+    """The depletion factor of the module docstring applied to an engine's available thrust and
+    propellant flow (the air-breathing FMU's): thrust = f(m) thrust_available, mdot = f(m) mdot_available."""
+
+    def initialize(self):
+        super().initialize()
+        declare_depletion_options(self.options)
+
+    def setup(self):
+        nn = self.options["num_nodes"]
+        self._width = depletion_width(self.options)
+        self._width_arr = np.array(self._width)
+        self.add_input("thrust_available", val=np.zeros(nn), units="N", desc="engine thrust with propellant left")
+        self.add_input("mdot_available", val=np.zeros(nn), units="kg/s", desc="engine propellant flow, ditto")
+        _add_depletion_inputs(self, nn)
+        self.add_output("thrust", val=np.zeros(nn), units="N", desc="net thrust along body x")
+        self.add_output("mdot", val=np.zeros(nn), units="kg/s", desc="propellant mass flow (positive)")
+        ar, zc = np.arange(nn), np.zeros(nn, dtype=int)
+        self.declare_partials("thrust", ["thrust_available", "m"], rows=ar, cols=ar)
+        self.declare_partials("mdot", ["mdot_available", "m"], rows=ar, cols=ar)
+        self.declare_partials(["thrust", "mdot"], "m_dry", rows=ar, cols=zc)
+        self._one = nn == 1
+
+    def compute(self, inputs, outputs):
+        args = (inputs["thrust_available"], inputs["mdot_available"], inputs["m"], inputs["m_dry"])
+        x = one_real_node(*args) if self._one else None
+        if x is not None:
+            outputs["thrust"], outputs["mdot"] = node_arrays(*_deplete(*x, self._width, min, max))
+            return
+        outputs["thrust"], outputs["mdot"] = _deplete(*args, self._width_arr, np.minimum, np.maximum)
+
+    def point_kernel(self):
+        return PointKernel(_deplete, ("thrust_available", "mdot_available", "m", "m_dry"), ("thrust", "mdot"),
+                           (self._width, np.minimum, np.maximum))
+
+    def compute_partials(self, inputs, partials):
+        thr, mdot = inputs["thrust_available"], inputs["mdot_available"]
+        f, dfdm = depletion_factor(inputs["m"], inputs["m_dry"], self._width_arr, np.minimum, np.maximum)
+        partials["thrust", "thrust_available"] = f
+        partials["mdot", "mdot_available"] = f
+        partials["thrust", "m"] = dfdm * thr
+        partials["mdot", "m"] = dfdm * mdot
+        partials["thrust", "m_dry"] = -dfdm * thr
+        partials["mdot", "m_dry"] = -dfdm * mdot
 
 
 #: FMU parameter name of each surrogate parameter (fmus/engine_surrogate/*/modelDescription.xml).

@@ -44,8 +44,9 @@ def test_fused_kernel_equalsrun_ode(mode, runs, nn):
     ev = FastODE(SpaceplaneODE, {"mode": mode}, nn)
     kern, out = _fused_call(ev, inputs)
     # the FMU is the one component without a point kernel: it splits the air-breathing ODE in two
+    # (its propellant depletion follows it as a component of its own)
     assert len(kern.fused_runs) == runs
-    assert sum(map(len, kern.fused_runs)) == (6 if mode == "airbreathing" else 7)
+    assert sum(map(len, kern.fused_runs)) == 7
     _compare(ev, p, out)
 
 

@@ -38,7 +38,7 @@ def test_promoted_interface(mode):
     prob.final_setup()
     # the group's free inputs are the ones fed by the automatic IVC
     ins = {m["prom_name"] for _, m in prob.model.list_inputs(out_stream=None, prom_name=True, is_indep_var=True)}
-    expected = set(STATES) | set(CONTROLS) | {"S_ref"}
+    expected = set(STATES) | set(CONTROLS) | {"S_ref", "m_dry"}
     if mode == "rocket":
         expected |= {"F_vac", "Isp", "A_e"}
     assert ins == expected

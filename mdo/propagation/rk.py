@@ -71,14 +71,29 @@ class FixedStepPlan:
 
 
 def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPlan,
-                    u: np.ndarray | None = None, t0: np.ndarray | float = 0.0, rates: np.ndarray | None = None):
+                    u: np.ndarray | None = None, t0: np.ndarray | float = 0.0, rates: np.ndarray | None = None,
+                    flown: np.ndarray | None = None, domain: Callable | None = None):
     """Advance x0 (nx, B) over durations dt (B,) with plan.steps steps.
 
     u: controls at plan.tau, shape (len(tau), nu, B), or None.
     rates: optional (nx, steps + 1, B) buffer that receives the rate at every step end: each
     step's first stage is the rate at its start, so only the final end costs an evaluation.
     Returns (x_final (nx, B), x_record (nx, len(plan.record), B)).
+
+    Stopping lanes at the edge of the model's domain (when `flown`, an int (B,) array, is given;
+    it receives the number of steps each lane flew). After every evaluation of the right-hand
+    side, a lane is out of the domain if a rate is not finite or if domain(x_stage) (a (B,) bool
+    array, or None) says so. A lane out of the domain in some stage of step k is stopped: from
+    then on its rates are zero and its state is the last one known to lie inside the domain --
+    the start of step k, or of step k - 1 if the start of step k (its first stage) is itself
+    outside. The state at the segment end is evaluated once more (the rate at the end, which
+    `rates` needs anyway) unless the plan has no stage at tau = 1; without a domain only its
+    finiteness is tested. The recorded states after the stop repeat the stop state and their
+    rates are zero, so every returned value is finite for finite inputs. Lanes that stay in the
+    domain get the same results, bit for bit, as without stopping.
     """
+    if flown is not None:
+        return _propagate_stopping(rhs, x0, dt, plan, u, t0, rates, flown, domain)
     x = np.array(x0, dtype=float, copy=True)
     nx, nb = x.shape
     dt = np.asarray(dt, dtype=float)
@@ -153,4 +168,130 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
             raise InputError(f"{plan.tableau.name}: no stage at the segment end, so the end rate's "
                              "controls are not interpolated", key="method")
         rates[:, steps] = rhs(x, None if u is None else u[-1], times[-1], tmp)  # tmp: a contiguous buffer
+    return x, rec
+
+
+def _outside(k, xi, domain):
+    """(B,) bool: lanes whose rates k are not all finite or whose stage state xi is out of the domain."""
+    bad = ~np.isfinite(k).all(axis=0)
+    if domain is not None:
+        extra = domain(xi)
+        if extra is not None:
+            bad |= extra
+    return bad
+
+
+def _propagate_stopping(rhs, x0, dt, plan, u, t0, rates, flown, domain):
+    """propagate_fixed with lanes stopped at the edge of the domain (see there). Kept apart from
+    the plain loop so that the hot path without stopping pays nothing for it."""
+    x = np.array(x0, dtype=float, copy=True)
+    nx, nb = x.shape
+    dt = np.asarray(dt, dtype=float)
+    if dt.shape != (nb,):
+        dt = np.broadcast_to(dt, (nb,))
+    t0 = np.asarray(t0, dtype=float)
+    steps = plan.steps
+    h = dt / steps
+    s = plan.tableau.stages
+    ah = [[(j, aij * h) for j, aij in row] for row in plan._a_nz]
+    bh = [(j, bj * h) for j, bj in plan._b_nz]
+    times = t0 + plan.tau[:, None] * dt[None, :]
+    k = np.empty((s, nx, nb))
+    kr = list(k)
+    xs = np.empty((nx, nb))
+    tmp = np.empty((nx, nb))
+    rec = np.empty((nx, len(plan.record), nb))
+    rec_pos = plan._rec_pos
+    if 0 in rec_pos:
+        rec[:, rec_pos[0]] = x
+    fsal = plan.fsal
+    multiply, add = np.multiply, np.add
+    stage_list = plan._stage_list
+    have_first = False
+    stopped = np.zeros(nb, dtype=bool)
+    n_flown = np.full(nb, steps, dtype=int)
+    start = x.copy()   # the state at the start of the current step
+    prev = x.copy()    # ... and of the step before
+    for step in range(steps):
+        prev, start = start, prev
+        start[...] = x
+        idx = stage_list[step]
+        last = step == steps - 1
+        hit_first = hit_later = None
+        for i in range(s):
+            if i == 0 and have_first:
+                continue
+            if fsal and i == s - 1 and last:
+                break
+            row = ah[i]
+            if i == 0 or not row:
+                xi = x
+            else:
+                j, c = row[0]
+                multiply(c, kr[j], out=xs)
+                add(x, xs, out=xs)
+                for j, c in row[1:]:
+                    multiply(c, kr[j], out=tmp)
+                    add(xs, tmp, out=xs)
+                xi = xs
+            ti = idx[i]
+            ki = kr[i]
+            r = rhs(xi, None if u is None else u[ti], times[ti], ki)
+            if r is not ki:
+                ki[...] = r
+            bad = _outside(ki, xi, domain)
+            bad &= ~stopped
+            if bad.any():
+                if i == 0:
+                    hit_first = bad
+                else:
+                    hit_later = bad if hit_later is None else hit_later | bad
+                stopped |= bad
+            if stopped.any():
+                ki[:, stopped] = 0.0
+        if rates is not None:
+            rates[:, step] = kr[0]
+        if fsal and not last:
+            x, xs = xs, x
+            kr[0], kr[s - 1] = kr[s - 1], kr[0]
+            have_first = True
+        else:
+            for j, c in bh:
+                multiply(c, kr[j], out=tmp)
+                add(x, tmp, out=x)
+        if hit_later is not None:
+            x[:, hit_later] = start[:, hit_later]
+            n_flown[hit_later] = step
+        if hit_first is not None:
+            x[:, hit_first] = prev[:, hit_first]
+            n_flown[hit_first] = max(step - 1, 0)
+        pos = rec_pos.get(step + 1)
+        if pos is not None:
+            rec[:, pos] = x
+    end_rate = rates[:, steps] if rates is not None else tmp
+    if plan.tau[-1] == 1.0:
+        r = rhs(x, None if u is None else u[-1], times[-1], end_rate)
+        if r is not end_rate:
+            end_rate[...] = r
+        bad = _outside(end_rate, x, domain) & ~stopped
+    elif rates is not None:
+        raise InputError(f"{plan.tableau.name}: no stage at the segment end, so the end rate's "
+                         "controls are not interpolated", key="method")
+    else:
+        bad = ~np.isfinite(x).all(axis=0) & ~stopped
+    if bad.any():
+        x[:, bad] = start[:, bad]
+        n_flown[bad] = steps - 1
+        stopped |= bad
+    if stopped.any():
+        end_rate[:, stopped] = 0.0
+        # the record after the stop repeats the stop state (rates zero)
+        after = (plan.record[:, None] > n_flown[None, :]) & stopped[None, :]
+        np.copyto(rec, x[:, None, :], where=after[None])
+        if rates is not None:
+            later = (np.arange(steps + 1)[:, None] > n_flown[None, :]) & stopped[None, :]
+            np.copyto(rates, 0.0, where=later[None])
+    for n, first in plan._rec_repeats:
+        rec[:, n] = rec[:, first]
+    flown[...] = n_flown
     return x, rec

@@ -5,6 +5,27 @@ of the eq. 5 penalty. All candidates advance through phases and segments in
 lock-step; nothing here goes through run_model. The values computed carry the
 same names as the Trajectory's outputs, so any constraint or objective the
 model declares (with its indices) is read off them.
+
+Grading of candidates that leave the model's domain. Every point in the bounds gets finite
+responses, so a penalty built on them (eq. 5) is finite and orders the candidates:
+
+- A trajectory that leaves the domain -- a phase's validity checks (below the ground, above the
+  atmosphere model's range, no mass left) or non-finite rates -- is stopped where it leaves it
+  (numerics module docstring): it keeps its last state inside the domain, with zero rates, to
+  the end of that segment; the next segment and phase start from there.
+- Its responses are then the model's own at that stop: path constraints at the remaining path
+  points, final conditions, linkage and the objective all read the stop state, so they are
+  violated by how far the trajectory is from where it should have gone.
+- What it did not fly is one more response, `<phase>.propagate.t_unflown` (s, per segment:
+  (1 - fraction of the segment's RK steps flown) x duration), an output of the Trajectory as
+  well, constrained to <= 0 in single shooting. In the penalty it adds w * t_unflown / ref, so
+  a stop costs more the earlier it comes. It is a constraint rather than a term folded into
+  the objective so that the objective keeps its meaning (m_p is m_p) and so that the same
+  Trajectory output grades the candidate in run_model and in batch evaluation.
+
+So, for a fixed stop, the fitness grows with each constraint violation, and the earlier the
+stop the larger t_unflown. Only non-finite inputs give non-finite responses (the `bad` lanes
+of evaluate_sources, NaN in evaluate_design_batch).
 """
 from __future__ import annotations
 
@@ -131,6 +152,7 @@ class BatchEvaluator:
             XP = np.empty((nseg, nx, P, n))
             UP = np.empty((nseg, nu, P, n))
             PK = np.empty((nseg, N.npeak, P - 1, n))
+            FR = np.empty((nseg, n))
             for lanes, pvals in groups:
                 if single:
                     if f"{pn}.initial_states:{spec.states[0].name}" in inp:
@@ -138,16 +160,18 @@ class BatchEvaluator:
                                           for s in spec.states], axis=0)
                     else:
                         xinit = prev_final[:, lanes]
-                    a, b, c, d, pk = N.propagate_chain(np.ascontiguousarray(xinit), U[:, lanes], DT[lanes],
-                                                       pvals, peaks=True)
+                    a, b, c, d, pk, fr = N.propagate_chain(np.ascontiguousarray(xinit), U[:, lanes],
+                                                           DT[lanes], pvals, peaks=True, flown=True)
                 else:
                     x0 = np.stack([inp[f"{pn}.design.states:{s.name}"][lanes] for s in spec.states],
                                   axis=0)  # (nx, m, nseg)
                     m = len(lanes)
-                    xf, xp, up, pk = N.propagate(
+                    xf, xp, up, pk, fr = N.propagate(
                         np.ascontiguousarray(x0.transpose(0, 2, 1).reshape(nx, nseg * m)),
                         U[:, lanes].transpose(0, 2, 1, 3).reshape(nu, nseg * m, nc),
-                        DT[lanes].T.reshape(nseg * m), _tile_dynamic(spec, pvals, nseg), peaks=True)
+                        DT[lanes].T.reshape(nseg * m), _tile_dynamic(spec, pvals, nseg), peaks=True,
+                        flown=True)
+                    fr = fr.reshape(nseg, m)
                     a = x0.transpose(2, 0, 1)
                     b = xf.reshape(nx, nseg, m).transpose(1, 0, 2)
                     c = xp.reshape(nx, P, nseg, m).transpose(2, 0, 1, 3)
@@ -155,6 +179,7 @@ class BatchEvaluator:
                     if N.npeak:
                         pk = pk.reshape(N.npeak, P - 1, nseg, m).transpose(2, 0, 1, 3)
                 X0[:, :, lanes], XF[:, :, lanes], XP[..., lanes], UP[..., lanes] = a, b, c, d
+                FR[:, lanes] = fr
                 if N.npeak:
                     PK[..., lanes] = pk
             prev_final = XF[-1]
@@ -173,6 +198,7 @@ class BatchEvaluator:
             for k, pk in enumerate(N.peaks):
                 out[f"{pn}.propagate.{pk.output}"] = PK[:, k].transpose(2, 0, 1).reshape(n, -1)
             out[f"{pn}.design.t_duration"] = DT
+            out[f"{pn}.propagate.t_unflown"] = (1.0 - FR.T) * DT
             start = np.concatenate([np.zeros((n, 1)), np.cumsum(DT, axis=1)[:, :-1]], axis=1)
             out[f"{pn}.propagate.path:time"] = (start[:, :, None] + N.path_tau[None, None, :]
                                                 * DT[:, :, None]).reshape(n, -1)
@@ -182,7 +208,6 @@ class BatchEvaluator:
                 out[f"{pn}.ode.{abs_rel}"] = arr
             for prom, meta in N.cache.get(2).output_meta.items():
                 out.setdefault(f"{pn}.ode.{prom}", out[f"{pn}.ode.{meta['abs']}"])
-            bad |= self._invalid(ph, out, pn, n)
         for lname, units, sp, a, b, var, kind in getattr(t, "_links", []):
             if kind == "state":
                 va = out[f"{a}.propagate.x_final:{var}"][:, -1:]
@@ -200,7 +225,8 @@ class BatchEvaluator:
             for pn in t.phases:
                 J += o["time_weight"] * out[f"{pn}.design.t_duration"].sum(axis=1, keepdims=True)
             out["objective.J"] = J
-        # non-finite states or objective mark a failed candidate; ODE outputs follow from them
+        # non-finite states or objective mark a failed candidate (non-finite inputs: a trajectory
+        # that leaves the domain is stopped with finite states); ODE outputs follow from them
         for k, v in out.items():
             if ".propagate.x_final:" in k or k == "objective.J":
                 bad |= ~np.all(np.isfinite(v.reshape(n, -1)), axis=1)
@@ -246,19 +272,6 @@ class BatchEvaluator:
                 arr = ev_all.setdefault(abs_rel, np.empty((n, N.nseg * N.npath)))
                 arr[lanes] = np.asarray(ev.abs_output(abs_rel)).reshape(len(lanes), -1)
         return ev_all
-
-    @staticmethod
-    def _invalid(ph, out, pn, n):
-        bad = np.zeros(n, dtype=bool)
-        for name, lo, hi in getattr(ph, "validity", []):
-            src, _ = ph.source_of(name)
-            v = out[f"{pn}.{src}"]
-            with np.errstate(invalid="ignore"):
-                if lo is not None:
-                    bad |= np.any(v < lo, axis=1)
-                if hi is not None:
-                    bad |= np.any(v > hi, axis=1)
-        return bad
 
     # ---------------------------------------------------------------- responses
     def responses(self):

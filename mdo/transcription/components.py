@@ -21,6 +21,13 @@ class PropagationComp(om.ExplicitComponent):
     mode 'multiple': every segment starts from its own input state (states:<s>).
     mode 'single': segments chain from initial_states:<s>; the segment start
     states are outputs.
+
+    A lane that leaves the model's domain is stopped there (numerics module docstring): the
+    outputs stay finite, and `t_unflown` (s, per segment) is the part of each segment's duration
+    not flown, 0 for a segment flown to its end: (1 - fraction flown) * duration. The fraction
+    flown counts whole RK steps, piecewise constant in the inputs, so the partials are those of
+    the duration alone. It grades stopped candidates in single shooting (the Phase constrains it
+    there) and is reported in multiple shooting.
     """
 
     def initialize(self):
@@ -56,6 +63,8 @@ class PropagationComp(om.ExplicitComponent):
         for p in spec.params:
             self.add_input(f"parameters:{p.name}", val=p.val, shape=p.shape, units=p.units)
         self.add_output("path:time", shape=(nseg * P,), units="s")
+        self.add_output("t_unflown", shape=(nseg,), units="s", ref=spec.duration_ref,
+                        desc="time of each segment not flown: the propagation left the model's domain")
         self._derivs = [p.name for p in spec.params if getattr(p, "derivs", False)]
         self._declare(single)
 
@@ -73,6 +82,8 @@ class PropagationComp(om.ExplicitComponent):
             for j, c in enumerate(spec.controls):
                 outs[f"path:controls:{c.name}"] = (base + j * nseg * P + np.arange(nseg * P), False)
             base += nu * nseg * P
+            self._flown = base + np.arange(nseg)
+            base += nseg
             for k, pk in enumerate(N.peaks):
                 outs[pk.output] = (base + k * nseg * (P - 1) + np.arange(nseg * (P - 1)), True)
             for i, s in enumerate(spec.states):
@@ -87,6 +98,8 @@ class PropagationComp(om.ExplicitComponent):
             for j, c in enumerate(spec.controls):
                 outs[f"path:controls:{c.name}"] = (nx + nx * P + j * P + np.arange(P), False)
             base = nx + nx * P + nu * P
+            self._flown = np.array([base])
+            base += 1
             for k, pk in enumerate(N.peaks):
                 outs[pk.output] = (base + k * (P - 1) + np.arange(P - 1), True)
             for i, s in enumerate(spec.states):
@@ -124,6 +137,7 @@ class PropagationComp(om.ExplicitComponent):
                     cols.append(j)
                     vals.append(1.0 if j < i else tau[k])
         self.declare_partials("path:time", "t_duration", rows=rows, cols=cols, val=vals)
+        self.declare_partials("t_unflown", "t_duration", rows=np.arange(nseg), cols=np.arange(nseg))
 
     # -------------------------------------------------------------- helpers
     def _pvals(self, inputs):
@@ -157,7 +171,7 @@ class PropagationComp(om.ExplicitComponent):
         self._cache = None
         if self.options["fd_in_compute"] and not self._derivs:
             y, J, Jp = (N.ss_jacobian if single else N.ms_jacobian)(z, pv, ())
-            self._cache = (self._key(z, pv), J, Jp)
+            self._cache = (self._key(z, pv), y, J, Jp)
         elif single:
             y = N.ss_eval_lanes(z[None, :], pv)[0]
         else:
@@ -165,12 +179,16 @@ class PropagationComp(om.ExplicitComponent):
         if single:
             for o, (yo, _) in self._outs.items():
                 outputs[o] = y[yo]
+            flown = y[self._flown]
         else:
             for o, (yo, _) in self._outs.items():
                 outputs[o] = y[:, yo].ravel()
+            flown = y[:, self._flown[0]]
         if not np.all(np.isfinite(y)):
+            # a stopped lane stays finite: only non-finite inputs get here
             raise om.AnalysisError(f"{self.pathname}: propagation produced non-finite states")
         dt = np.asarray(inputs["t_duration"], dtype=float)
+        outputs["t_unflown"] = (1.0 - flown) * dt
         start = np.concatenate([[0.0], np.cumsum(dt)[:-1]])
         outputs["path:time"] = (start[:, None] + N.path_tau[None, :] * dt[:, None]).ravel()
 
@@ -180,13 +198,14 @@ class PropagationComp(om.ExplicitComponent):
         pv = self._pvals(inputs)
         single = self.options["mode"] == "single"
         if self._cache is not None and self._cache[0] == self._key(z, pv):
-            _, J, Jp = self._cache
+            _, y, J, Jp = self._cache
         elif single:
-            _, J, Jp = N.ss_jacobian(z, pv, self._derivs)
+            y, J, Jp = N.ss_jacobian(z, pv, self._derivs)
         else:
-            _, J, Jp = N.ms_jacobian(z, pv, self._derivs)
+            y, J, Jp = N.ms_jacobian(z, pv, self._derivs)
         if not np.all(np.isfinite(J)):
             raise om.AnalysisError(f"{self.pathname}: non-finite propagation derivatives")
+        partials["t_unflown", "t_duration"] = 1.0 - (y[self._flown] if single else y[:, self._flown[0]])
         if single:
             for o, w, yo, zw in self._pairs:
                 partials[o, w] = J[np.ix_(yo, zw)]

@@ -3,6 +3,17 @@
 Layouts: states (nx, B); control nodes (nu, B, nc); durations (B,). A "lane" is
 one independent trajectory of the batch: a segment, a candidate, or a
 perturbed copy of either.
+
+The model's domain. Every segment is propagated with lanes stopped at the edge of the domain
+(mdo.propagation.rk.propagate_fixed): a lane whose rates are not finite, or whose state or ODE
+output named in `domain_checks` (the phase's validity checks: name, lower, upper) leaves its
+range at some Runge-Kutta stage, keeps its last state inside the domain, with zero rates, to
+the end of the segment. So every value computed from finite inputs is finite -- a random
+candidate in the bounds gives finite segment end states, path points and defects -- and the
+stop shows up where it belongs: in the constraints (the stop state is far from where the
+segment should have gone) and in the fraction of the segment flown (1 for a lane never
+stopped), which the propagation returns with the states. The next segment starts from its
+own initial state (in single shooting, the previous segment's end state, so from the stop).
 """
 from __future__ import annotations
 
@@ -100,6 +111,9 @@ class PhaseNumerics:
         self.peaks = peak_specs(spec, self.cache.get(2).output_meta) if self.dense is not None else []
         self.npeak = len(self.peaks)
         self._rhs_cache = {}
+        #: (name, lower, upper) of states or ODE outputs outside which a lane is stopped (the
+        #: phase's validity checks; the Phase shares its list, so later checks apply too)
+        self.domain_checks: list = []
 
     # ------------------------------------------------------------ set-up
     def _validate(self):
@@ -170,6 +184,32 @@ class PhaseNumerics:
             self._rhs_cache[nb] = r
         return r
 
+    def _domain(self, ev):
+        """domain(x) -> (B,) bool, lanes outside the domain_checks at the stage just evaluated by
+        ev (whose outputs still hold that stage's values); None without checks."""
+        rows = {s.name: i for i, s in enumerate(self.spec.states)}
+        checks = []
+        for name, lo, hi in self.domain_checks:
+            if name in rows:
+                checks.append((rows[name], None, lo, hi))
+            elif name in ev.output_meta:
+                checks.append((None, ev.output_slot(name), lo, hi))
+            else:
+                raise InputError(f"validity check on {name!r}: not a state or ODE output; choose from "
+                                 f"{sorted(set(rows) | set(ev.output_meta))}", key=f"validity.{name}")
+        if not checks:
+            return None
+
+        def domain(x):
+            bad = None
+            for row, slot, lo, hi in checks:
+                v = x[row] if slot is None else slot[0][slot[1]]
+                for b in ((v < lo) if lo is not None else None, (v > hi) if hi is not None else None):
+                    if b is not None:
+                        bad = b if bad is None else bad | b
+            return bad
+        return domain
+
     def param_values(self, overrides: dict | None = None) -> dict:
         vals = {p.name: p.val for p in self.spec.params}
         if overrides:
@@ -199,18 +239,19 @@ class PhaseNumerics:
         both = self.both_interp.evaluate_nodes_first(ut, None if d is None else d.transpose(order))
         return tuple(np.split(both, self._tau_split))
 
-    def propagate(self, x0, U, dt, pvals, peaks=False):
+    def propagate(self, x0, U, dt, pvals, peaks=False, flown=False):
         """x0 (nx, B), U (nu, B, nc), dt (B,) -> xf (nx, B), xpath (nx, P, B), upath (nu, P, B)
-        [, with peaks=True the interval peaks (npeak, P - 1, B) of self.peaks]."""
-        xf, xp, up, q = self._propagate_samples(x0, U, dt, pvals, samples=peaks)
-        if not peaks:
-            return xf, xp, up
-        if q is None:
-            return xf, xp, up, np.empty((0, self.npath - 1, x0.shape[1]))
-        return xf, xp, up, self._lane_peaks(q)
+        [, with peaks=True the interval peaks (npeak, P - 1, B) of self.peaks]
+        [, with flown=True the fraction of each lane's segment flown (B,), 1 unless stopped]."""
+        xf, xp, up, q, fr = self._propagate_samples(x0, U, dt, pvals, samples=peaks)
+        res = (xf, xp, up)
+        if peaks:
+            res += (np.empty((0, self.npath - 1, x0.shape[1])) if q is None else self._lane_peaks(q),)
+        return res + (fr,) if flown else res
 
     def _propagate_samples(self, x0, U, dt, pvals, samples=True):
-        """propagate() with the peaks' raw knot data (list per peak of (2, K, B); None without peaks)."""
+        """propagate() with the peaks' raw knot data (list per peak of (2, K, B); None without peaks)
+        and the fractions flown."""
         nb = x0.shape[1]
         ev, rhs = self._rhs(nb)
         self.set_params(ev, pvals, nb)
@@ -218,11 +259,12 @@ class PhaseNumerics:
         if self.nu:
             with np.errstate(all="ignore"):
                 controls = self.controls_at_times(U)
-        return self._advance(rhs, x0, dt, controls, pvals if (samples and self.npeak) else None)
+        return self._advance(ev, rhs, x0, dt, controls, pvals if (samples and self.npeak) else None)
 
     def _raw_base(self, single):
+        """Lane outputs before the peaks' blocks: states, path states and controls, fraction flown."""
         nx, nu, P, nseg = self.nx, self.nu, self.npath, self.nseg
-        return 2 * nx * nseg + (nx + nu) * nseg * P if single else nx + (nx + nu) * P
+        return 2 * nx * nseg + (nx + nu) * nseg * P + nseg if single else nx + (nx + nu) * P + 1
 
     def _raw_sizes(self):
         """Per peak, the knots K of its interpolant: its lane block holds V (K) and S (K)."""
@@ -269,11 +311,12 @@ class PhaseNumerics:
             out[k] = peak(a[0].T, a[1].T, self.dense.windows(pk.on_steps), pk.kind)[0].T
         return out
 
-    def _advance(self, rhs, x0, dt, controls, pvals=None):
-        """One segment for every lane; the parameters are already in the ODE evaluator.
+    def _advance(self, ev, rhs, x0, dt, controls, pvals=None):
+        """One segment for every lane; the parameters are already in the ODE evaluator ev.
 
         controls: (at the stage times (m, nu, B), at the path points (P, nu, B)[, dense]), or None.
-        Returns xf, xpath, upath and the interval peaks (None unless pvals is given).
+        Returns xf, xpath, upath, the interval peaks' knot data (None unless pvals is given) and
+        the fraction of the segment each lane flew (module docstring).
         """
         # a candidate with non-finite inputs is flagged by the caller, not warned about here
         with np.errstate(all="ignore"):
@@ -286,15 +329,27 @@ class PhaseNumerics:
                 ust, upath = None, np.zeros((0, self.npath, nb))
             want = pvals is not None and self.npeak
             rates = np.empty((self.nx, self.plan.steps + 1, nb)) if want else None
-            xf, rec = propagate_fixed(rhs, x0, dt, self.plan, ust, rates=rates)
+            n_flown = np.empty(nb, dtype=int)
+            xf, rec = propagate_fixed(rhs, x0, dt, self.plan, ust, rates=rates, flown=n_flown,
+                                      domain=self._domain(ev))
+            frac = n_flown / self.plan.steps
+            # non-finite inputs are no trajectory at all: they stay non-finite (stopping would
+            # freeze them at a finite start and hide the bad input)
+            given = np.isfinite(dt) & np.isfinite(x0).all(axis=0)
+            if ust is not None:
+                given &= np.isfinite(ust).all(axis=(0, 1))
+            if not given.all():
+                xf[:, ~given] = np.nan
+                rec[..., ~given] = np.nan
+                frac[~given] = np.nan
             if self.dense is None:
-                return xf, rec, upath, None
+                return xf, rec, upath, None, frac
             xpath = rec[:, self.path_steps]
             q = None
             if want:
                 ud = controls[2] if self.nu else np.zeros((self.dense.size, 0, nb))
                 q = self._dense_samples(rec, rates, ud, dt, pvals)
-        return xf, xpath, upath, q
+        return xf, xpath, upath, q, frac
 
     def _tiled_params(self, pvals, nb, npts):
         """Parameters for npts points of nb lanes laid out point-major: per-lane values repeat."""
@@ -336,24 +391,27 @@ class PhaseNumerics:
             res.append(np.stack([v, sample_slopes(v, 0)]))
         return res
 
-    def propagate_chain(self, xinit, U, DT, pvals, peaks=False):
+    def propagate_chain(self, xinit, U, DT, pvals, peaks=False, flown=False):
         """Single shooting through the phase's segments.
 
         xinit (nx, B); U (nu, B, nseg, nc); DT (B, nseg).
         Returns X0, XF (nseg, nx, B); XP (nseg, nx, P, B); UP (nseg, nu, P, B)
-        [, with peaks=True PK (nseg, npeak, P - 1, B)].
+        [, with peaks=True PK (nseg, npeak, P - 1, B)]
+        [, with flown=True the fraction of each segment flown FR (nseg, B)].
         """
-        X0, XF, XP, UP, Q = self._chain(xinit, U, DT, pvals, peaks and self.npeak > 0)
-        if not peaks:
-            return X0, XF, XP, UP
-        PK = np.empty((self.nseg, self.npeak, self.npath - 1, xinit.shape[1]))
-        if Q is not None:
-            for i in range(self.nseg):
-                PK[i] = self._lane_peaks([q[i] for q in Q])
-        return X0, XF, XP, UP, PK
+        X0, XF, XP, UP, Q, FR = self._chain(xinit, U, DT, pvals, peaks and self.npeak > 0)
+        res = (X0, XF, XP, UP)
+        if peaks:
+            PK = np.empty((self.nseg, self.npeak, self.npath - 1, xinit.shape[1]))
+            if Q is not None:
+                for i in range(self.nseg):
+                    PK[i] = self._lane_peaks([q[i] for q in Q])
+            res += (PK,)
+        return res + (FR,) if flown else res
 
     def _chain(self, xinit, U, DT, pvals, samples):
-        """propagate_chain's work; with samples, also the peaks' knot data Q (per peak (nseg, 2, K, B))."""
+        """propagate_chain's work; with samples, also the peaks' knot data Q (per peak (nseg, 2, K, B));
+        and the fractions flown FR (nseg, B)."""
         nb = xinit.shape[1]
         ev, rhs = self._rhs(nb)
         # the same for every segment of the chain; the dense samples' evaluators have other widths
@@ -362,6 +420,7 @@ class PhaseNumerics:
         XF = np.empty_like(X0)
         XP = np.empty((self.nseg, self.nx, self.npath, nb))
         UP = np.empty((self.nseg, self.nu, self.npath, nb))
+        FR = np.empty((self.nseg, nb))
         Q = [np.empty((self.nseg, 2, K, nb)) for K in self._raw_sizes()] if samples else None
         ctl = None
         if self.nu:
@@ -371,18 +430,19 @@ class PhaseNumerics:
         for i in range(self.nseg):
             X0[i] = x
             c = tuple(a[:, i] for a in ctl) if self.nu else None
-            XF[i], XP[i], UP[i], q = self._advance(rhs, x, DT[:, i], c, pvals if samples else None)
+            XF[i], XP[i], UP[i], q, FR[i] = self._advance(ev, rhs, x, DT[:, i], c, pvals if samples else None)
             if samples:
                 for a, b in zip(Q, q):
                     a[i] = b
             x = XF[i]
-        return X0, XF, XP, UP, Q
+        return X0, XF, XP, UP, Q, FR
 
     # ------------------------------------------------------------ multiple shooting
     def ms_layout(self):
-        """Per-segment input vector z = [x0, U (u-major, node), dt]; output y = [xf, xpath, upath]."""
+        """Per-segment input vector z = [x0, U (u-major, node), dt]; output y = [xf, xpath, upath,
+        fraction flown, peaks]."""
         nx, nu, nc, P = self.nx, self.nu, self.nc, self.npath
-        return nx + nu * nc + 1, nx + nx * P + nu * P + self.npeak * (P - 1)  # with the peaks reduced
+        return nx + nu * nc + 1, nx + nx * P + nu * P + 1 + self.npeak * (P - 1)  # with the peaks reduced
 
     def ms_eval_lanes(self, Z, pvals, raw=False):
         """Z (B, nz) per-lane segment inputs -> Y (B, ny); raw=True keeps the dense samples of the
@@ -392,8 +452,8 @@ class PhaseNumerics:
         x0 = np.ascontiguousarray(Z[:, :nx].T)
         U = Z[:, nx:nx + nu * nc].reshape(nb, nu, nc).transpose(1, 0, 2)
         dt = Z[:, -1].copy()
-        xf, xp, up, q = self._propagate_samples(x0, U, dt, pvals)
-        parts = [xf.T, xp.transpose(2, 0, 1).reshape(nb, -1), up.transpose(2, 0, 1).reshape(nb, -1)]
+        xf, xp, up, q, fr = self._propagate_samples(x0, U, dt, pvals)
+        parts = [xf.T, xp.transpose(2, 0, 1).reshape(nb, -1), up.transpose(2, 0, 1).reshape(nb, -1), fr[:, None]]
         parts += [a.transpose(2, 0, 1).reshape(nb, -1) for a in (q or [])]  # (B, 2, K) per peak
         Y = np.concatenate(parts, axis=1)
         return Y if raw else self.reduce_lanes(Y)
@@ -497,20 +557,20 @@ class PhaseNumerics:
     def ss_layout(self):
         nx, nu, nc, nseg, P = self.nx, self.nu, self.nc, self.nseg, self.npath
         nz = nx + nu * nseg * nc + nseg
-        ny = 2 * nx * nseg + nx * nseg * P + nu * nseg * P + self.npeak * nseg * (P - 1)
+        ny = 2 * nx * nseg + nx * nseg * P + nu * nseg * P + nseg + self.npeak * nseg * (P - 1)
         return nz, ny
 
     def ss_eval_lanes(self, Z, pvals, raw=False):
-        """Z (B, nz) = [xinit, U (u, seg, node), DT] -> Y (B, ny) = [X0, XF, XP, UP, PK] (var, seg, ...);
-        raw as in ms_eval_lanes."""
+        """Z (B, nz) = [xinit, U (u, seg, node), DT] -> Y (B, ny) = [X0, XF, XP, UP, FR, PK] (var, seg, ...;
+        FR the fraction of each segment flown); raw as in ms_eval_lanes."""
         nx, nu, nc, nseg = self.nx, self.nu, self.nc, self.nseg
         nb = Z.shape[0]
         xinit = np.ascontiguousarray(Z[:, :nx].T)
         U = Z[:, nx:nx + nu * nseg * nc].reshape(nb, nu, nseg, nc).transpose(1, 0, 2, 3)
         DT = Z[:, nx + nu * nseg * nc:]
-        X0, XF, XP, UP, Q = self._chain(xinit, U, DT, pvals, self.npeak > 0)
+        X0, XF, XP, UP, Q, FR = self._chain(xinit, U, DT, pvals, self.npeak > 0)
         parts = [X0.transpose(2, 1, 0).reshape(nb, -1), XF.transpose(2, 1, 0).reshape(nb, -1),
-                 XP.transpose(3, 1, 0, 2).reshape(nb, -1), UP.transpose(3, 1, 0, 2).reshape(nb, -1)]
+                 XP.transpose(3, 1, 0, 2).reshape(nb, -1), UP.transpose(3, 1, 0, 2).reshape(nb, -1), FR.T]
         parts += [a.transpose(3, 0, 1, 2).reshape(nb, -1) for a in (Q or [])]  # (B, seg, 2, K) per peak
         Y = np.concatenate(parts, axis=1)
         return Y if raw else self.reduce_lanes(Y, single=True)

@@ -101,14 +101,17 @@ class Phase(om.Group):
         self.spec.boundary_constraints.append(BoundaryConstraint(name, loc, lower, upper, equals, ref))
 
     def add_validity_check(self, name, lower=None, upper=None):
-        """A candidate whose `name` leaves [lower, upper] anywhere on the path is infeasible in batch
-        evaluation (for example altitude below 0 or above the atmosphere model's range)."""
+        """The model's domain: lower <= name <= upper (a state or ODE output; for example altitude
+        above the ground and within the atmosphere model's range). A trajectory that leaves it is
+        stopped there, in every mode: it keeps its last state inside the domain to the end of the
+        segment, and the time not flown is the output propagate.t_unflown (numerics docstring)."""
         self.validity.append((name, lower, upper))
 
     @property
     def numerics(self) -> PhaseNumerics:
         if self._numerics is None:
             self._numerics = PhaseNumerics(self.spec)
+            self._numerics.domain_checks = self.validity  # shared: later checks apply too
         return self._numerics
 
     # -------------------------------------------------------------- naming
@@ -242,6 +245,12 @@ class Phase(om.Group):
                     self.add_constraint(f"continuity.control_jumps:{c.name}", equals=0.0, ref=c.ref)
         self._dv("design.t_duration", spec.duration_lower, spec.duration_upper, spec.duration_ref, None,
                  "t_duration")
+        if single and self.validity:
+            # grades a candidate stopped at the edge of the domain by the time it did not fly
+            # (single shooting: the global search's problem). Not in multiple shooting: there the
+            # stop shows in the defects, and a constraint without gradient that is violated
+            # makes SLSQP's linearised constraints incompatible.
+            self.add_constraint("propagate.t_unflown", upper=0.0, ref=spec.duration_ref)
         for s in spec.states:
             if s.fix_final:
                 spec.boundary_constraints.append(
