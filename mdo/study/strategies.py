@@ -96,9 +96,9 @@ def aidea_run(study: Study, seed: int, progress: bool = True) -> FirstGuesses:
     prob.run_driver()
     res = drv.aidea_result
     guesses, labels, clusters = [], [], []
-    for c in drv.clusters[: a.n_c]:
-        drv.set_cluster(c["rank"])
-        guesses.append(_guess_at(prob, traj, study))
+    for c, g in drv.cluster_guesses(traj, a.n_c):
+        g["initial"] = dict(study.initial)  # the single-shooting initial state is fixed by the study
+        guesses.append(g)
         labels.append(f"cluster {c['rank']}")
         clusters.append({"rank": int(c["rank"]), "fitness": float(c["fun"]), "size": int(c["size"])})
     info = {"seed": seed, "best_fitness": float(res.fun), "clusters": clusters,
