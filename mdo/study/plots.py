@@ -104,49 +104,28 @@ def plot_results(d: str) -> list[str]:
         title = f"{study.name}: best certified solution ({what})"
         alt, spd, ang, mass = pv["altitude"], pv["speed"], pv["flight_path_angle"], pv["mass"]
         radius = pv.get("downrange_radius")
-        fig, axs = plt.subplots(1, 2, figsize=(11, 4.2))
-        _series(axs[0], hs, None, alt, 1e-3, xf=lambda h: None if _downrange(h, radius) is None
-                else _downrange(h, radius) * 1e-3)
-        axs[0].set_xlabel("downrange (km)")
-        _series(axs[1], hs, "time", alt, 1e-3)
-        _marks(axs[1], hs, targets.get(alt), 1e-3)
-        axs[1].set_xlabel("time (s)")
-        for ax in axs:
-            ax.set_ylabel(f"{alt} (km)")
-            ax.grid(alpha=0.3)
-        axs[1].legend(fontsize=8)
-        fig.suptitle(title, fontsize=10)
-        fig.tight_layout()
-        written += _save(fig, d, "trajectory", fmt)
-        plt.close(fig)
-
-        fig, axs = plt.subplots(1, 2, figsize=(11, 4.2))
-        _series(axs[0], hs, "time", spd)
-        _marks(axs[0], hs, targets.get(spd))
-        axs[0].set_ylabel(f"{spd} (m/s)")
-        _series(axs[1], hs, "time", ang, 180 / np.pi)
-        _marks(axs[1], hs, targets.get(ang), 180 / np.pi)
-        axs[1].set_ylabel(f"{ang} (deg)")
-        for ax in axs:
-            ax.set_xlabel("time (s)")
-            ax.grid(alpha=0.3)
-        axs[0].legend(fontsize=8)
-        fig.suptitle(title, fontsize=10)
-        fig.tight_layout()
-        written += _save(fig, d, "speed", fmt)
-        plt.close(fig)
-
-        fig, ax = plt.subplots(figsize=(6.5, 4.2))
-        _series(ax, hs, "time", mass, 1e-3)
-        _marks(ax, hs)
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel(f"{mass} (t)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-        ax.set_title(title, fontsize=9)
-        fig.tight_layout()
-        written += _save(fig, d, "mass", fmt)
-        plt.close(fig)
+        dr = (lambda h: None if _downrange(h, radius) is None else _downrange(h, radius) * 1e-3)
+        deg = 180 / np.pi
+        # (figure, [(y variable, scale, unit label, x label, x of a history, target)])
+        layout = [("trajectory", [(alt, 1e-3, "km", "downrange (km)", dr, None),
+                                  (alt, 1e-3, "km", "time (s)", None, targets.get(alt))]),
+                  ("speed", [(spd, 1.0, "m/s", "time (s)", None, targets.get(spd)),
+                             (ang, deg, "deg", "time (s)", None, targets.get(ang))]),
+                  ("mass", [(mass, 1e-3, "t", "time (s)", None, None)])]
+        for name, panels in layout:
+            fig, axs = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4.2), squeeze=False)
+            for ax, (y, scale, unit, xlabel, xf, target) in zip(axs[0], panels):
+                _series(ax, hs, "time", y, scale, xf=xf)
+                if xf is None:
+                    _marks(ax, hs, target, scale)
+                ax.set_xlabel(xlabel)
+                ax.set_ylabel(f"{y} ({unit})")
+                ax.grid(alpha=0.3)
+            axs[0, -1].legend(fontsize=8)
+            fig.suptitle(title, fontsize=10)
+            fig.tight_layout()
+            written += _save(fig, d, name, fmt)
+            plt.close(fig)
         written += _controls_figure(plt, d, study, best, hs, title, fmt)
     else:
         _log.warning("no certified solution in %s: no trajectory figures", d)
