@@ -1,0 +1,122 @@
+"""Throughput of a whole AIDEA run on the ascent's single-shooting problem, against the raw batch rate.
+
+Prints, for one AIDEA run (AIDEADriver on `disciplines.ascent.build_problem("single")`):
+- evaluations per second over the whole run (driver, archive, clustering, local search included);
+- the time spent inside the batch evaluator and the rest (the optimiser's own overhead);
+- the share of evaluations made by the local search and the share of finite fitness values;
+and, measured in the same process, bench_propagation's `traj_per_s_batch20` (single-shooting
+trajectories per second at batch 20 around the heuristic). The last line is one JSON object.
+
+    python benchmarks/bench_aidea_ascent.py [--evals N] [--preset NAME] [--seed S] [--profile]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+import time
+import warnings
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+
+def _raw_batch20_rate() -> float:
+    from bench_propagation import _single_shooting_rate
+
+    return _single_shooting_rate((20, 15), "rk4", 20, 10)
+
+
+def _aidea_run(evals: int, preset: str, seed: int, profile: bool) -> dict:
+    from disciplines import ascent as A
+    from mdo.optimize.driver import AIDEADriver
+
+    prob, traj = A.build_problem("single", driver=False)
+    prob.driver = AIDEADriver(preset=preset, max_evals=evals, seed=seed, progress=False)
+    prob.setup()
+    prob.final_setup()
+    inside = {"s": 0.0, "calls": 0, "rows": 0, "finite": 0}
+    original = traj.evaluate_design_batch
+
+    def timed(dv):
+        t = time.perf_counter()
+        out = original(dv)
+        inside["s"] += time.perf_counter() - t
+        inside["calls"] += 1
+        j = out["objective.J"]
+        inside["rows"] += len(j)
+        inside["finite"] += int(np.isfinite(j).all(axis=1).sum())
+        return out
+
+    traj.evaluate_design_batch = timed
+    prof = None
+    if profile:
+        import cProfile
+
+        prof = cProfile.Profile()
+        prof.enable()
+    t = time.perf_counter()
+    prob.run_driver()
+    wall = time.perf_counter() - t
+    if prof is not None:
+        import pstats
+
+        prof.disable()
+        pstats.Stats(prof, stream=sys.stderr).sort_stats("tottime").print_stats(25)
+    res = prob.driver.aidea_result
+    prob.cleanup()
+    return dict(nfev=res.nfev, wall_s=wall, eval_s=inside["s"], calls=inside["calls"], rows=inside["rows"],
+                finite=inside["finite"], ls_evals=res.local_search_evals, n_ls=res.n_local_searches,
+                best=res.fun, n_dim=int(res.x.size), clusters=len(res.clusters))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--evals", type=int, default=20000, help="evaluation budget of the AIDEA run")
+    ap.add_argument("--preset", default="maddock2018")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--profile", action="store_true", help="cProfile of the run on stderr")
+    args = ap.parse_args(argv)
+    warnings.filterwarnings("ignore")
+    logging.basicConfig(level=logging.ERROR)
+    raw_before = _raw_batch20_rate()
+    r = _aidea_run(args.evals, args.preset, args.seed, args.profile)
+    raw_after = _raw_batch20_rate()
+    raw = max(raw_before, raw_after)  # the quieter of the two measurements around the run
+    run_rate = r["nfev"] / r["wall_s"]
+    eval_rate = r["rows"] / r["eval_s"] if r["eval_s"] > 0 else float("nan")
+    overhead = r["wall_s"] - r["eval_s"]
+    figs = {
+        "preset": args.preset, "evals": r["nfev"], "n_design_vars": r["n_dim"],
+        "run_wall_s": round(r["wall_s"], 2),
+        "run_evals_per_s": round(run_rate, 1),
+        "batch_evaluator_s": round(r["eval_s"], 2),
+        "batch_evaluator_evals_per_s": round(eval_rate, 1),
+        "optimiser_overhead_s": round(overhead, 3),
+        "optimiser_overhead_pct": round(100 * overhead / r["wall_s"], 2),
+        "mean_batch_size_evals": round(r["rows"] / max(r["calls"], 1), 1),
+        "local_search_evals_pct": round(100 * r["ls_evals"] / max(r["nfev"], 1), 1),
+        "finite_fitness_pct": round(100 * r["finite"] / max(r["rows"], 1), 2),
+        "best_penalised_fitness": None if not np.isfinite(r["best"]) else round(float(r["best"]), 3),
+        "traj_per_s_batch20": round(raw, 1),
+        "traj_per_s_batch20_before_after": [round(raw_before, 1), round(raw_after, 1)],
+        "ratio_batch20_over_run": round(raw / run_rate, 3),
+    }
+    print(f"AIDEA ({args.preset}) on the ascent, {r['n_dim']} design variables, {r['nfev']} evaluations: "
+          f"{r['wall_s']:.1f} s, {run_rate:.0f} evaluations/s over the whole run")
+    print(f"  inside the batch evaluator: {r['eval_s']:.1f} s ({eval_rate:.0f} evaluations/s, mean batch "
+          f"{figs['mean_batch_size_evals']}); optimiser overhead {overhead:.2f} s "
+          f"({figs['optimiser_overhead_pct']:.1f} %)")
+    print(f"  local search: {figs['local_search_evals_pct']} % of the evaluations; finite fitness: "
+          f"{figs['finite_fitness_pct']} %")
+    print(f"  bench_propagation traj_per_s_batch20 in this process: {raw:.0f}/s "
+          f"(before {raw_before:.0f}, after {raw_after:.0f}); ratio raw/run = {figs['ratio_batch20_over_run']}")
+    print(json.dumps(figs))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
