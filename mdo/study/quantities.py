@@ -8,6 +8,7 @@ converted to the units of the variable it sets.
 """
 from __future__ import annotations
 
+import difflib
 import re
 from dataclasses import dataclass
 
@@ -108,8 +109,10 @@ class _Parser:
             name = m.group("name")
             if name in self.constants:
                 return self.constants[name]
-            raise QuantityError(f"unknown constant {name!r} in quantity {self.text!r}; constants: "
-                                f"{sorted(self.constants) or 'none defined'}")
+            near = difflib.get_close_matches(name, sorted(self.constants), n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else ""
+            raise QuantityError(f"unknown constant {name!r} in quantity {self.text!r}{hint} (constants: "
+                                f"{', '.join(sorted(self.constants)) or 'none defined'})")
         raise self.error(f"unexpected {m.group(0).strip()!r}")
 
 

@@ -143,11 +143,19 @@ def _import_ode(sec: Section, key: str, raw: str):
         raise sec.error(key, f"an import path 'package.module:Class' expected, found {raw!r}")
     mod, _, cls = raw.partition(":")
     try:
-        obj = getattr(importlib.import_module(mod), cls)
+        module = importlib.import_module(mod)
     except ImportError as err:
         raise sec.error(key, f"the ODE module {mod!r} does not import: {err}") from None
-    except AttributeError:
-        raise sec.error(key, f"module {mod!r} has no {cls!r}") from None
+    except Exception as err:  # the module is there but raises while it is imported
+        raise sec.error(key, f"the ODE module {mod!r} does not import: {type(err).__name__}: {err}") from None
+    obj = getattr(module, cls, None)
+    if obj is None:
+        raise sec.error(key, f"module {mod!r} has no {cls!r}")
+    from openmdao.core.system import System
+
+    if not (isinstance(obj, type) and issubclass(obj, System)):
+        raise sec.error(key, f"{raw!r} is not an OpenMDAO Group or Component class (found a "
+                             f"{type(obj).__name__})")
     return obj
 
 
@@ -157,8 +165,16 @@ def _in_domain(sec, key, meta: _ODEMeta, name, value, what):
         return
     if (lo is not None and value < lo) or (hi is not None and value > hi):
         rng = f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
-        raise sec.error(key, f"{what} {value:g} {meta.units(name) or ''} of {name!r} is physically impossible "
-                             f"for the model: its domain is {rng}")
+        units = f" {meta.units(name)}" if meta.units(name) else ""
+        raise sec.error(key, f"{what} {value:g}{units} of {name!r} is physically impossible for the model: its "
+                             f"domain is {rng}")
+
+
+def _ordered(sec: Section, lo, hi, units):
+    if lo is not None and hi is not None and lo > hi:
+        u = f" {units}" if units else ""
+        raise sec.error("lower", f"lower bound {sec.data['lower']} exceeds upper bound {sec.data['upper']} "
+                                 f"({lo:g}{u} > {hi:g}{u})")
 
 
 def _bounds(sec: Section, name: str, units, meta, *, ref_default=1.0, defect_ref=False, positive=False):
@@ -166,12 +182,11 @@ def _bounds(sec: Section, name: str, units, meta, *, ref_default=1.0, defect_ref
     hi = sec.take("upper", quantity(units, 0.0 if positive else None, strict_lower=positive), None)
     ref = sec.take("ref", quantity(units, 0.0, strict_lower=True), ref_default)
     dref = sec.take("defect_ref", quantity(units, 0.0, strict_lower=True), None) if defect_ref else None
-    if lo is not None and hi is not None and lo > hi:
-        raise sec.error("lower", f"lower bound {lo:g} exceeds upper bound {hi:g} ({units or 'no units'})")
+    sec.done()
+    _ordered(sec, lo, hi, units)
     if meta is not None:
         _in_domain(sec, "lower", meta, name, lo, "lower bound")
         _in_domain(sec, "upper", meta, name, hi, "upper bound")
-    sec.done()
     return VarBounds(name, units, lo, hi, ref, dref)
 
 
@@ -183,8 +198,11 @@ def _phase(pn: str, sec: Section, raw_params: dict):
     try:
         meta = _ode_meta(cls, options)
     except InputError as err:
+        msg = str(err)
+        if err.key and msg.startswith(f"key {err.key}: "):
+            msg = msg[len(f"key {err.key}: "):]
         raise sec.ctx.error(_culprit(sec.path, options, err), f"the ODE could not be set up with these "
-                                                              f"options: {err}") from None
+                                                              f"options: {msg}") from None
     except Exception as err:  # a missing FMU, a bad option: the model's own message
         raise sec.ctx.error(_culprit(sec.path, options, err), f"the ODE could not be set up: "
                                                               f"{type(err).__name__}: {err}") from None
@@ -201,7 +219,8 @@ def _phase(pn: str, sec: Section, raw_params: dict):
     for name, s in sec.items("states"):
         if name not in meta.inputs and name not in meta.rates:
             raise s.error(None, f"state {name!r} is neither an input of the ODE nor has an output tagged "
-                                f"'dymos.state_rate_source:{name}'; its inputs are {sorted(meta.inputs)}")
+                                f"'dymos.state_rate_source:{name}'; its inputs are {sorted(meta.inputs)}"
+                          + _near(name, sorted(set(meta.inputs) | set(meta.rates))))
         meta.states[name] = meta.state_units(name)
         states.append(_bounds(s, name, meta.states[name], meta, defect_ref=True))
     if not states:
@@ -209,7 +228,8 @@ def _phase(pn: str, sec: Section, raw_params: dict):
     controls = []
     for name, c in sec.items("controls"):
         if name not in meta.inputs:
-            raise c.error(None, f"control {name!r} is not an input of the ODE; its inputs are {sorted(meta.inputs)}")
+            raise c.error(None, f"control {name!r} is not an input of the ODE; its inputs are {sorted(meta.inputs)}"
+                          + _near(name, sorted(meta.inputs)))
         controls.append(_bounds(c, name, meta.inputs[name], meta))
     duration = _bounds(sec.sub("segment_duration", required=True), "duration", "s", None, positive=True)
     if duration.lower is None or duration.upper is None:
@@ -252,7 +272,7 @@ def _culprit(phase_path: tuple, options: dict, err: Exception) -> tuple:
         if key is not None and k == key:
             return path
     for path, k, v in leaves:
-        if isinstance(v, str) and len(v) > 2 and v in msg:
+        if isinstance(v, str) and len(v) > 2 and v in msg or f"'{k}'" in msg:
             return path
     return phase_path + ("ode",)
 
@@ -267,11 +287,10 @@ def _constraint(sec: Section, name, meta: _ODEMeta, enforce=False, loc=None, equ
     eq = sec.take("equals", quantity(units), None) if equals else None
     ref = sec.take("ref", quantity(units, 0.0, strict_lower=True), 1.0)
     how = sec.take("enforce", text(("points", "intervals")), "points") if enforce else "points"
+    sec.done()
     if lo is None and hi is None and eq is None:
         raise sec.error(None, "lower, upper" + (" or equals" if equals else "") + " expected")
-    if lo is not None and hi is not None and lo > hi:
-        raise sec.error("lower", f"lower bound {lo:g} exceeds upper bound {hi:g} ({units or 'no units'})")
-    sec.done()
+    _ordered(sec, lo, hi, units)
     return Constraint(name, units, lo, hi, eq, ref, how, loc)
 
 
@@ -280,7 +299,8 @@ def _parameters(sec: Section, raw: dict, phases, metas):
     for p, value in raw.items():
         users = [pn for pn, ph in phases.items() if p in ph.parameters]
         if not users:
-            raise sec.error(p, f"vehicle parameter {p!r} is an input of no phase's ODE")
+            inputs = sorted({i for m in metas.values() for i in m.inputs})
+            raise sec.error(p, f"vehicle parameter {p!r} is an input of no phase's ODE" + _near(p, inputs))
         meta = metas[users[0]]
         units = meta.inputs[p]
         v = quantity(units)(sec, p, value)
@@ -317,6 +337,11 @@ def _links(root: Section, phases):
     return out
 
 
+def _near(name, choices) -> str:
+    near = difflib.get_close_matches(str(name), list(choices), n=1)
+    return f"; did you mean {near[0]!r}?" if near else ""
+
+
 def _no_phase(name, phases) -> str:
     near = difflib.get_close_matches(str(name), list(phases), n=1)
     return f"no phase {name!r}" + (f"; did you mean {near[0]!r}?" if near else "") + f" (phases: {', '.join(phases)})"
@@ -333,7 +358,7 @@ def _objective(sec: Section, phases, metas):
     if name is not None:
         meta = metas[pn]
         if not meta.knows(name):
-            raise sec.error("name", f"{name!r} is neither a state nor an output of phase {pn!r}'s ODE")
+            raise sec.error("name", f"{name!r} is neither a state nor an output of the ODE of phase {pn!r}")
         units = meta.units(name)
     loc = sec.take("loc", text(("initial", "final")), "final")
     scale = sec.take("scale", number(), 1.0)
@@ -374,7 +399,7 @@ def _heuristic(sec: Section, phases, metas):
         for var, cond in ssec.data.items():
             ssec.used.add(var)
             if not meta.knows(var):
-                raise ssec.error(var, f"{var!r} is neither a state nor an output of phase {pn!r}'s ODE")
+                raise ssec.error(var, f"{var!r} is neither a state nor an output of the ODE of phase {pn!r}")
             if not isinstance(cond, str) or cond.strip()[:2] not in (">=", "<="):
                 raise ssec.error(var, f"a condition '>= value' or '<= value' expected, found {cond!r}")
             op = cond.strip()[:2]
@@ -444,7 +469,7 @@ def _certification(sec: Section, phases, metas):
         if pn not in phases:
             raise tsec.error(name, _no_phase(pn, phases))
         if not metas[pn].knows(var):
-            raise tsec.error(name, f"{var!r} is neither a state nor an output of phase {pn!r}'s ODE")
+            raise tsec.error(name, f"{var!r} is neither a state nor an output of the ODE of phase {pn!r}")
         tols[f"{pn}.final:{var}"] = quantity(metas[pn].units(var), 0.0, strict_lower=True)(tsec, name, raw)
     c = CertificationStudy(
         final_tolerances=tols, max_violation=sec.take("max_violation", number(0.0), 1e-3),
@@ -458,8 +483,13 @@ def _certification(sec: Section, phases, metas):
 
 def _outputs(sec: Section, name: str, phases, metas):
     figs = sec.take("figures", None, ["png", "svg"])
-    if not isinstance(figs, list) or any(f not in FIGURE_FORMATS for f in figs):
-        raise sec.error("figures", f"a list of formats from {FIGURE_FORMATS} expected, found {figs!r}")
+    if not isinstance(figs, list):
+        raise sec.error("figures", f"a list of formats from {', '.join(FIGURE_FORMATS)} expected, found {figs!r}")
+    for i, f in enumerate(figs):
+        if f not in FIGURE_FORMATS:
+            near = difflib.get_close_matches(str(f), FIGURE_FORMATS, n=1)
+            raise sec.ctx.error(sec.path + ("figures", i), f"figure format {f!r} unknown; formats are "
+                                f"{', '.join(FIGURE_FORMATS)}" + (f" (did you mean {near[0]!r}?)" if near else ""))
     o = OutputsStudy(dir=sec.take("dir", text(), os.path.join("results", name)), figures=tuple(figs),
                      n2=sec.take("n2", boolean, True), recorder=sec.take("recorder", boolean, True),
                      history_points=sec.take("history_points", integer(2), 20))

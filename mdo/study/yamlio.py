@@ -41,8 +41,8 @@ def load_study_yaml(path: str, _seen: tuple = ()) -> tuple[Any, dict[tuple, tupl
                          key="extends")
     base_path = os.path.normpath(os.path.join(os.path.dirname(path), base_rel))
     if base_path in _seen or base_path == os.path.normpath(path):
-        raise StudyError(f"{base_rel} extends itself (through {' -> '.join(_seen)})", file=path,
-                         line=lines[("extends",)][1], key="extends")
+        chain = " -> ".join(_seen + (os.path.normpath(path), base_path))
+        raise StudyError(f"a cycle of extends: {chain}", file=path, line=lines[("extends",)][1], key="extends")
     if not os.path.isfile(base_path):
         raise StudyError(f"the study it extends, {base_path}, does not exist", file=path,
                          line=lines[("extends",)][1], key="extends")
@@ -60,6 +60,10 @@ def _merge(base, over, path, lines, over_lines):
     for k, v in over.items():
         if v is None:
             out.pop(k, None)
+            # a message about the removed key (now missing) points at the null that removed it
+            for p in [p for p in lines if p[:len(path) + 1] == path + (k,)]:
+                del lines[p]
+            lines[path + (k,)] = over_lines[path + (k,)]
         else:
             out[k] = _merge(base.get(k), v, path + (k,), lines, over_lines) if k in base else v
             lines[path + (k,)] = over_lines[path + (k,)]
@@ -82,9 +86,14 @@ def load_yaml(path: str) -> tuple[Any, dict[tuple, int]]:
         line = mark.line + 1 if mark is not None else None
         col = f", column {mark.column + 1}" if mark is not None else ""
         problem = getattr(err, "problem", None) or str(err)
+        # where the parser stopped is often past the mistake (an unclosed bracket or quote): say where the
+        # construct it was reading began
+        cmark, context = getattr(err, "context_mark", None), getattr(err, "context", None)
+        if cmark is not None and context and (cmark.line, cmark.column) != (mark and (mark.line, mark.column)):
+            problem += f" ({context} that begins at line {cmark.line + 1}, column {cmark.column + 1})"
         raise StudyError(f"YAML syntax error{col}: {problem}", file=path, line=line) from None
     if node is None:
-        raise StudyError("the study is empty", file=path)
+        raise StudyError("the study is empty", file=path, line=1)
     lines: dict[tuple, int] = {}
     loader = yaml.SafeLoader("")
     return _value(node, (), lines, loader, path), lines
@@ -103,6 +112,9 @@ def _value(node, path, lines, loader, file):
                 raise StudyError(f"key {key!r} given twice", file=file, line=knode.start_mark.line + 1,
                                  key=".".join(map(str, path + (key,))))
             out[key] = _value(vnode, path + (key,), lines, loader, file)
+            # the line of the key itself: a block mapping's value node starts on the line of its first key,
+            # which is not where a message about the mapping (a key missing from it) should point
+            lines[path + (key,)] = knode.start_mark.line + 1
         return out
     if isinstance(node, yaml.SequenceNode):
         return [_value(v, path + (i,), lines, loader, file) for i, v in enumerate(node.value)]
@@ -146,6 +158,7 @@ class Section:
         self.used.add(key)
         if key not in self.data or self.data[key] is None and default is not REQUIRED:
             if default is REQUIRED:
+                self._misspelled()
                 raise self.ctx.error(self.path + (key,), f"missing key {key!r}"
                                      + (f" in {'.'.join(map(str, self.path))}" if self.path else ""))
             return default
@@ -166,6 +179,15 @@ class Section:
 
     def error(self, key: str | None, message: str) -> StudyError:
         return self.ctx.error(self.path + ((key,) if key is not None else ()), message)
+
+    def _misspelled(self) -> None:
+        """A required key is missing: if a key not read yet is a near miss of one read so far (the missing
+        one included), the misspelling is the error to report, not its consequence."""
+        for k in self.data:
+            if k not in self.used:
+                near = difflib.get_close_matches(k, sorted(self.used), n=1, cutoff=0.8)
+                if near:
+                    raise self.error(k, f"unknown key {k!r}; did you mean {near[0]!r}?")
 
     def done(self) -> None:
         unknown = [k for k in self.data if k not in self.used]
@@ -214,7 +236,8 @@ def quantity(units: str | None, lower: float | None = None, upper: float | None 
         try:
             value = parse_quantity(raw, sec.ctx.constants).to(units)
         except QuantityError as err:
-            raise sec.error(key, f"a quantity in units compatible with {units!r} expected: {err}") from None
+            raise sec.error(key, f"a quantity in units compatible with {units!r} expected: {err}" if units
+                            else str(err)) from None
         _range(sec, key, value, lower, upper, strict_lower, f" {units}" if units else "")
         return value
     return conv
