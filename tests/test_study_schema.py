@@ -8,6 +8,7 @@ and says what is wrong. A few go through `mdo` itself: exit code 2, one error li
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from dataclasses import dataclass, field
@@ -100,9 +101,11 @@ CASES = [
     Broken("unknown-vehicle-parameter", B, [("    g: 9.80665", "    gg: 9.80665")], "vehicle.parameters.gg",
            "vehicle parameter 'gg' is an input of no phase's ODE; did you mean 'g'?", "gg:"),
     Broken("unknown-state", B, [("      y: {ref: 10 m}", "      yy: {ref: 10 m}")], "phases.p0.states.yy",
-           "state 'yy' is neither an input of the ODE nor has an output tagged 'dymos.state_rate_source:yy'; its inputs are ['g', 'theta', 'v']; did you mean 'y'?", "yy:"),
+           "state 'yy' is neither an input of the ODE nor has an output tagged 'dymos.state_rate_source:yy'; "
+           "its inputs are ['g', 'theta', 'v']; did you mean 'y'?", "yy:"),
     Broken("unknown-control", B, [("theta: {lower", "thetta: {lower")], "phases.p0.controls.thetta",
-           "control 'thetta' is not an input of the ODE; its inputs are ['g', 'theta', 'v']; did you mean 'theta'?", "thetta:"),
+           "control 'thetta' is not an input of the ODE; its inputs are ['g', 'theta', 'v']; did you mean 'theta'?",
+           "thetta:"),
     Broken("unknown-ode-option", B, [("    segments: 4", "    ode_options: {num_nodez: 3}\n    segments: 4")],
            "phases.p0.ode_options.num_nodez", "'num_nodez' cannot be set", "ode_options"),
     Broken("unknown-objective-variable", S, [("  name: m\n", "  name: mass\n")], "objective.name",
@@ -164,11 +167,18 @@ CASES = [
                                            "v:     {lower: 1200 m/s, upper: 1000 m/s")],
            "phases.airbreathing.states.v.lower", "lower bound 1200 m/s exceeds upper bound 1000 m/s", "1200 m/s"),
     Broken("lower-above-upper-duration", B, [("{lower: 0.05 s, upper: 2 s", "{lower: 3 s, upper: 2 s")],
-           "phases.p0.segment_duration.lower", "lower bound 3 s exceeds upper bound 2 s (3 s > 2 s)", "segment_duration"),
+           "phases.p0.segment_duration.lower", "lower bound 3 s exceeds upper bound 2 s (3 s > 2 s)",
+           "segment_duration"),
     Broken("lower-above-upper-path", B, [("check: {upper: 100 m/s", "check: {lower: 200 m/s, upper: 100 m/s")],
            "phases.p0.path_constraints.check.lower", "exceeds upper bound", "check:"),
     Broken("lower-above-upper-validity", S, [("      m: {lower: 1 kg}", "      m: {lower: 1 kg, upper: 0.5 kg}")],
            "phases.airbreathing.validity.m.lower", "lower bound 1 kg exceeds upper bound 0.5 kg", "upper: 0.5 kg"),
+    Broken("initial-outside-state-bounds", S, [("v: 400 m/s", "v: 150 m/s")], "initial.v",
+           "the initial value of 'v', 150 m/s, is outside the bounds of state 'v' in phase 'airbreathing': "
+           "[200, 1000] m/s", "initial:"),
+    Broken("final-equals-outside-state-bounds", B, [("x: {equals: 10 m,", "x: {equals: 25 m,")],
+           "phases.p0.final_constraints.x.equals", "the final value required of 'x', 25 m, is outside the bounds "
+           "of state 'x' in phase 'p0': [-inf, 20] m", "equals: 25 m"),
     # --- the grid ----------------------------------------------------------------------------------
     Broken("segments-zero", B, [("segments: 4", "segments: 0")], "phases.p0.segments",
            "an integer >= 1 expected, found 0", "segments:"),
@@ -221,7 +231,8 @@ CASES = [
            "phases.airbreathing.ode_options.engine_options.fmu", "nothere.fmu: FMU file not found", "nothere.fmu"),
     Broken("engine-option-impossible", S, [("ode_options: {mode: airbreathing}",
                                             "ode_options: {mode: airbreathing, engine_options: {isp_pk: -3600}}")],
-           "phases.airbreathing.ode_options.engine_options.isp_pk", "the ODE could not be set up with these options: air-breathing parameter isp_pk must be a finite positive",
+           "phases.airbreathing.ode_options.engine_options.isp_pk",
+           "the ODE could not be set up with these options: air-breathing parameter isp_pk must be a finite positive",
            "isp_pk"),
     Broken("ode-mode-unknown", S, [("ode_options: {mode: rocket}", "ode_options: {mode: rockit}")],
            "phases.rocket.ode_options.mode", "rockit", "mode: rockit"),
@@ -355,25 +366,27 @@ def test_corpus_size():
 
 # --- YAML syntax: the line and the column where the parser stopped ----------------------------------
 SYNTAX = [
-    # (id, edit, text on the line, column of the culprit character on it, phrase)
+    # (id, edit, text on the line the parser stops at, the column it stops at, phrase); {line:TEXT} in the
+    # phrase stands for the line TEXT is on
     ("tab", ("    segments: 4", "\tsegments: 4"), "\tsegments", 1, "found character '\\t' that cannot start"),
     ("tab-after-colon", ("    segments: 4", "    segments:\t4"), "segments:\t4", 14, "found character '\\t'"),
     ("extra-brace", ("x: {upper: 20 m, ref: 10 m}", "x: {upper: 20 m, ref: 10 m}}"), "}}", 34,
-     "but found '}' (while parsing a block mapping that begins at line 18, column 7)"),
+     "but found '}' (while parsing a block mapping that begins at line {line:x: {upper}, column 7)"),
     ("mapping-in-scalar", ("    method: rk4", "    method: rk4: rk5"), "rk4: rk5", 16,
      "mapping values are not allowed here"),
     ("bad-indent", ("    segments: 4", "   segments: 4"), "   segments", 4,
-     "expected <block end>, but found '<block mapping start>'"),
+     "expected <block end>, but found '<block mapping start>' (while parsing a block mapping that begins at "
+     "line {line:  p0:}, column 3)"),
     # the parser stops on the next line; the message says where the unclosed list began
     ("unclosed-list", ("figures: [png]", "figures: [png"), "plot:", 7,
-     "expected ',' or ']', but got ':' (while parsing a flow sequence that begins at line 44, column 12)"),
+     "expected ',' or ']', but got ':' (while parsing a flow sequence that begins at line {line:figures:}, "
+     "column 12)"),
 ]
 
 
 @pytest.mark.parametrize("edit, marker, column, phrase", [s[1:] for s in SYNTAX], ids=[s[0] for s in SYNTAX])
 def test_yaml_syntax_error_line_and_column(edit, marker, column, phrase, tmp_path):
     text = _edit(B, [edit])
-    assert "figures: [png]" not in text or line_of(BASES[B].read_text(), "figures: [png]") == 44
     study = tmp_path / "study.yaml"
     study.write_text(text)
     with pytest.raises(StudyError) as info:
@@ -381,6 +394,7 @@ def test_yaml_syntax_error_line_and_column(edit, marker, column, phrase, tmp_pat
     err, msg = info.value, str(info.value)
     assert err.line == line_of(text, marker), msg
     assert msg.startswith(f"file {study}, line {err.line}: YAML syntax error, column {column}: "), msg
+    phrase = re.sub(r"\{line:(.*?)\}", lambda m: str(line_of(text, m.group(1))), phrase)
     assert phrase in msg, msg
     assert err.key is None
 

@@ -249,6 +249,9 @@ def _phase(pn: str, sec: Section, raw_params: dict):
     for loc in ("initial", "final"):
         for name, c in sec.items(f"{loc}_constraints"):
             boundary.append(_constraint(c, name, meta, loc=loc, equals=True))
+            sb = next((b for b in states if b.name == name), None)
+            if sb is not None and boundary[-1].equals is not None:
+                _within(c, "equals", boundary[-1].equals, sb, f"the {loc} value required of {name!r}", pn)
     sec.done()
     ph = PhaseStudy(pn, sec.data["ode"], cls, options, nseg, nc, steps, npath, method, interp, states, controls,
                     duration, plist, path_cons, boundary, validity)
@@ -315,8 +318,18 @@ def _initial(sec: Section, first: PhaseStudy, metas):
     for s in first.states:
         out[s.name] = sec.take(s.name, quantity(s.units))
         _in_domain(sec, s.name, meta, s.name, out[s.name], "initial value")
+        # the first state is fixed: outside its own bounds no solution can exist
+        _within(sec, s.name, out[s.name], s, f"the initial value of {s.name!r}", first.name)
     sec.done()
     return out
+
+
+def _within(sec: Section, key, value, b: VarBounds, what, pn):
+    if (b.lower is not None and value < b.lower) or (b.upper is not None and value > b.upper):
+        u = f" {b.units}" if b.units else ""
+        lo, hi = ("-inf" if b.lower is None else f"{b.lower:g}"), ("inf" if b.upper is None else f"{b.upper:g}")
+        raise sec.error(key, f"{what}, {value:g}{u}, is outside the bounds of state {b.name!r} in phase {pn!r}: "
+                             f"[{lo}, {hi}]{u}; no solution can meet it")
 
 
 def _links(root: Section, phases):
