@@ -46,7 +46,8 @@ print(f"pipeline: certified {solved['certified']}, refined time {solved['objecti
 out = os.path.join(tmp.name, "results")
 summary = mdo.study.run(study, strategies=["heuristic"], out=out, progress=False)
 best = summary["best"]
-print(f"run: best {best['objective_refined']:.5f} s from the {best['strategy']}; files: {', '.join(sorted(os.listdir(out)))}")
+print(f"run: best {best['objective_refined']:.5f} s from the {best['strategy']}; "
+      f"files: {', '.join(sorted(os.listdir(out)))}")
 with open(os.path.join(out, "summary.json")) as fh:
     assert json.load(fh)["complete"]
 tmp.cleanup()
