@@ -66,10 +66,19 @@ class SingleODE:
         return {n: float(np.asarray(self.ev.output(n)).ravel()[0]) for n in names}
 
 
+class _TooManyEvaluations(Exception):
+    pass
+
+
 def propagate_adaptive(rhs: Callable, x0, t_span, method="DOP853", rtol=1e-9, atol=None,
                        events: list[Event] | None = None, outputs: Callable | None = None,
-                       max_step=np.inf) -> AdaptiveResult:
-    """rhs(t, x) -> dx/dt for one trajectory. outputs(t, x) -> dict feeds event functions."""
+                       max_step=np.inf, max_nfev: int | None = None) -> AdaptiveResult:
+    """rhs(t, x) -> dx/dt for one trajectory. outputs(t, x) -> dict feeds event functions.
+
+    max_nfev: a propagation that needs more right-hand-side evaluations ends as failed (status -1, no dense
+    output). A trajectory flown far outside its model's domain (a random first guess diving thousands of
+    kilometres below the ground) otherwise costs minutes of ever smaller steps before it fails anyway.
+    """
     if method not in METHODS:
         raise InputError(f"adaptive method must be one of {METHODS}, got {method!r}", key="method")
     x0 = np.asarray(x0, dtype=float)
@@ -81,10 +90,22 @@ def propagate_adaptive(rhs: Callable, x0, t_span, method="DOP853", rtol=1e-9, at
         f.terminal = e.terminal
         f.direction = e.direction
         ev_funcs.append(f)
-    with np.errstate(all="ignore"):
-        sol = solve_ivp(rhs, t_span, x0, method=method, rtol=rtol,
-                        atol=1e-9 if atol is None else atol, events=ev_funcs or None,
-                        dense_output=True, max_step=max_step)
+    fun = rhs
+    if max_nfev is not None:
+        count = [0]
+
+        def fun(t, x):
+            count[0] += 1
+            if count[0] > max_nfev:
+                raise _TooManyEvaluations
+            return rhs(t, x)
+    try:
+        with np.errstate(all="ignore"):
+            sol = solve_ivp(fun, t_span, x0, method=method, rtol=rtol,
+                            atol=1e-9 if atol is None else atol, events=ev_funcs or None,
+                            dense_output=True, max_step=max_step)
+    except _TooManyEvaluations:
+        return AdaptiveResult(np.array([t_span[0]]), x0[:, None], None, -1, None, None, None, int(max_nfev))
     fired, te, xe = None, None, None
     if sol.status == 1:
         for e, tl, xl in zip(events, sol.t_events, sol.y_events):

@@ -11,6 +11,11 @@ from mdo.propagation.adaptive import SingleODE, propagate_adaptive
 from mdo.transcription.controls import SegmentControls
 
 
+#: A segment that needs more evaluations than this is reported as failed. A certified ascent segment takes
+#: a few hundred at rtol 1e-9 (refining the ascent: ~500); one that diverges (an unconverged iterate flown underground) millions.
+MAX_NFEV_PER_SEGMENT = 10_000
+
+
 def simulate(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20, chain=True):
     """Adaptive propagation of a guess, segment by segment.
 
@@ -51,7 +56,8 @@ def simulate(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20, cha
             # a diverged NLP iterate (non-finite start, integration failure) gives NaN, status -1
             status, nfev, xs, x_end = -1, 0, np.full((N.nx, tt.size), np.nan), np.full(N.nx, np.nan)
             if np.all(np.isfinite(x)) and np.isfinite(dt) and dt > 0:
-                res = propagate_adaptive(f, x, (t0, t0 + dt), method=method, rtol=rtol, atol=rtol * scale)
+                res = propagate_adaptive(f, x, (t0, t0 + dt), method=method, rtol=rtol, atol=rtol * scale,
+                                         max_nfev=MAX_NFEV_PER_SEGMENT)
                 status, nfev = res.status, res.nfev
                 if res.status >= 0 and res.sol is not None and res.t.size > 1:
                     xs, x_end = res.sol(tt), res.x[:, -1].copy()
