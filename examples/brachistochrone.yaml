@@ -1,7 +1,7 @@
 # The tutorial's study (docs/tutorial.md): the brachistochrone from (0, 10) m to (10, 5) m in the least time.
 # The exact answer is the cycloid's, 1.8016 s. Run it from the repository root with the examples folder on
 # the Python path, so that the ODE's module imports:
-#   PYTHONPATH=examples .venv/bin/mdo run examples/brachistochrone.yaml --out /tmp/brach
+#   PYTHONPATH=examples .venv/bin/mdo run examples/brachistochrone.yaml
 study: brachistochrone
 description: brachistochrone, minimum time (the tutorial's study)
 
