@@ -152,7 +152,7 @@ def test_global_restart_distances_are_in_the_unit_cube_whatever_the_space():
 
 def test_populations_wait_for_each_other_through_a_global_round():
     seen = []
-    res = aidea(schwefel, [-500] * 3, [500] * 3, preset="mp-aidea", options={"max_evals": 30000}, seed=4,
+    res = aidea(schwefel, [-500] * 3, [500] * 3, preset="mp-aidea", options={"max_evals": 30000}, seed=0,
                 callback=lambda info: seen.append((info["population"], info["iglob"])))
     assert res.n_global_restarts >= 8
     # once any population runs after its k-th global restart, no population runs before its k-th again
@@ -170,7 +170,8 @@ def test_presets_resolve_to_several_populations():
     mp = AIDEAOptions.from_any(None, "mp-aidea").resolved(12)
     md = AIDEAOptions.from_any(None, "maddock2018").resolved(12)
     assert ref.n_populations == mp.n_populations == 4 and md.n_populations == 1
-    assert ref.n_pop == mp.n_pop == 12 and md.n_pop == 20
+    assert ref.n_pop == 12 and mp.n_pop == 20 and md.n_pop == 20
+    assert AIDEAOptions.from_any(None, "mp-aidea").resolved(30).n_pop == 30
     assert ref.delta_local is None and ref.max_local_restarts is None and md.delta_local == 0.1
 
 

@@ -11,7 +11,10 @@ global restart), restart distances measured in the unit cube.
 `mp-aidea` is the multi-population algorithm of Di Carlo, Vasile & Minisci
 (Soft Computing 2020) as this project runs it: the reference's adaptive rules,
 in the unit cube, with each archived minimum excluding its own estimated basin
-at a global restart instead of one fixed radius, and the paper's F range.
+at a global restart instead of one fixed radius, the paper's F range, and
+populations of max(20, D) (NP = D alone gives 5-member populations on small
+problems, measured worse on Rastrigin 5-D: 2 of 6 runs at the global minimum
+against 6 of 6 with 20, both at 2e4 evaluations).
 """
 from __future__ import annotations
 
@@ -42,7 +45,8 @@ class AIDEAOptions:
     """
 
     max_evals: int = 100_000
-    n_pop: int | None = 20  # None: max(5, D), the reference's NP = D floored at 5
+    n_pop: int | None = 20  # None: max(n_pop_min, D), the reference's NP = D with a floor
+    n_pop_min: int = 5
     n_populations: int = 1
     max_local_restarts: int | None = 5  # None: adaptive (basin-of-attraction test; needs >= 2 populations)
     delta_local: float | None = 0.1  # None: adaptive bubble (needs >= 2 populations)
@@ -111,7 +115,7 @@ class AIDEAOptions:
         """Fill the dimension-dependent defaults and check consistency; raises InputError."""
         o = dataclasses.replace(self)
         if o.n_pop is None:
-            o.n_pop = max(5, dim)
+            o.n_pop = max(int(o.n_pop_min), dim)
         if o.n_kernels is None:
             o.n_kernels = dim
         if o.max_generations is None:
@@ -197,7 +201,7 @@ REFERENCE: dict[str, Any] = dict(
     local_search=True, exclusion="cluster",
 )
 MP_AIDEA: dict[str, Any] = dict(
-    max_evals=100_000, n_pop=None, n_populations=4, max_local_restarts=None, delta_local=None, rho=0.2,
+    max_evals=100_000, n_pop=None, n_pop_min=20, n_populations=4, max_local_restarts=None, delta_local=None, rho=0.2,
     delta_global=0.1, dd_crf=3.0, strategy="current-to-best/1/bin", alt_strategy="rand/1/bin",
     prob_strategy=0.5, cr_range=(0.1, 0.99), f_range=(0.1, 1.0), space="unit", bubble="aidea",
     local_search=True, exclusion="basin",
