@@ -15,7 +15,7 @@ Every variable is promoted under its own name, so the group's inputs are the sta
 (r, lon, lat, v, gamma, chi, m), the controls (alpha, throttle, bank) and the static
 parameters (S_ref, m_dry, and F_vac, Isp, A_e in rocket mode), and its outputs include the state
 rates (tagged for dymos), h, mach, q, thrust, lift, drag, rho, p, CL, CD (and isp in air-breathing
-mode). Thrust and propellant flow fade to zero as m approaches m_dry (propellant depletion,
+mode). Thrust and propellant flow fade to zero as m falls below m_dry (propellant depletion,
 disciplines.propulsion; option depletion_width).
 
 `python -m disciplines.ode` evaluates both modes at the paper's initial state and prints the rates.
@@ -61,7 +61,7 @@ class SpaceplaneODE(om.Group):
         self.options.declare("engine_options", types=dict, default={},
                              desc="options passed to AirbreathingEngine (preset, single parameters)")
         self.options.declare("depletion_width", types=(int, float), default=DEPLETION_WIDTH,
-                             desc="kg above the dry mass over which thrust and propellant flow fade to zero")
+                             desc="kg below the dry mass over which thrust and propellant flow fade to zero")
 
     def setup(self):
         nn = self.options["num_nodes"]

@@ -23,21 +23,26 @@ Out-of-range inputs (documented; nothing raises at run time for state or control
   of NaN; tau outside [0, 1] just extends the linear laws. The atmosphere is finite for every
   finite altitude (environment.us76).
 
-Propellant depletion (both engines): a vehicle cannot burn its structure. Thrust and propellant
-flow are multiplied by a factor f(m) that goes from 1 to 0 as the vehicle mass m falls to the
-dry mass m_dry,
+Propellant depletion (both engines): a vehicle cannot keep burning once its propellant is gone.
+Thrust and propellant flow are multiplied by a factor f(m) of the vehicle mass m that is 1 down
+to the dry mass m_dry and falls to 0 over a width w below it,
 
-    s = clip((m - m_dry) / w, 0, 1),   f = s^3 (10 - 15 s + 6 s^2)   (quintic smoothstep, C2)
+    s = clip((m - m_dry) / w + 1, 0, 1),   f = s^3 (10 - 15 s + 6 s^2)   (quintic smoothstep, C2)
 
-so f = 1 exactly for m >= m_dry + w (results there are unchanged, bit for bit), f = 0 for
-m <= m_dry, and f is twice continuously differentiable in m and m_dry. m_dry is an input of
-shape (1,) in kg (a phase parameter or the vehicle model's dry mass); the width w is the
-option `depletion_width` (kg, default 100 kg: about 0.1 s of the rocket at full throttle). The
-rocket applies it inside `Rocket`; the air-breathing engine is an FMU, so `PropellantDepletion`
-applies the same factor to its thrust and fuel flow (the SpaceplaneODE wires it after the FMU).
-A fixed-step integrator with steps far longer than w / mdot steps over the transition: the mass
-then ends up to about one step's propellant below m_dry, stays there (f = 0), and the trajectory's
-burnout-mass constraint m_final >= m_dry reports the difference.
+so f = 1 exactly for m >= m_dry (every trajectory that respects the dry mass is flown with the
+engine of eq. 7, bit for bit), f = 0 for m <= m_dry - w, and f is twice continuously
+differentiable in m and m_dry. The fade sits below m_dry, not above it, so that it never changes
+a trajectory that meets the burnout bound m >= m_dry a trajectory problem states anyway: with
+the fade above m_dry, the gradient-based NLP of the paper's ascent, whose iterates cross the
+burnout bound, took 3x more evaluations (and a warm start on a finer grid 1085 instead of 3);
+a trajectory that runs its tanks dry burns at most w of its structure, and its burnout-mass
+constraint reports it. m_dry is an input of shape (1,) in kg (a phase parameter or the vehicle
+model's dry mass); w is the option `depletion_width` (kg, default 100 kg: about 0.1 s of the
+rocket at full throttle). The rocket applies the factor inside `Rocket`; the air-breathing
+engine is an FMU, so `PropellantDepletion` applies it to the FMU's thrust and fuel flow (the
+SpaceplaneODE wires it after the FMU). A fixed-step integrator with steps far longer than
+w / mdot steps over the fade: the mass then ends up to about one step's propellant below m_dry
+and stays there (f = 0).
 """
 from __future__ import annotations
 
@@ -73,7 +78,7 @@ def depletion_factor(m, m_dry, width, minimum, maximum):
     """f(m) of the module docstring and df/dm, in either arithmetic: minimum, maximum are
     np.minimum / np.maximum (arrays, complex step, compiled code) or the builtins min / max
     (one node's floats). df/dm_dry = -df/dm."""
-    s = maximum(minimum((m - m_dry) / width, 1.0), 0.0)
+    s = maximum(minimum((m - m_dry) / width + 1.0, 1.0), 0.0)
     f = s * s * s * (10.0 + s * (6.0 * s - 15.0))
     q = s * (1.0 - s)
     return f, 30.0 * q * q / width
@@ -100,7 +105,7 @@ def _deplete(thrust, mdot, m, m_dry, width, minimum, maximum):
 
 def declare_depletion_options(options) -> None:
     options.declare("depletion_width", types=(int, float), default=DEPLETION_WIDTH,
-                    desc="width (kg) over which thrust and propellant flow fade to zero above the dry mass")
+                    desc="width (kg) below the dry mass over which thrust and propellant flow fade to zero")
 
 
 def depletion_width(options) -> float:

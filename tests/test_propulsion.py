@@ -6,7 +6,7 @@ import openmdao.api as om
 import pytest
 
 from disciplines.environment import us76
-from disciplines.propulsion import AirbreathingEngine, Rocket
+from disciplines.propulsion import AirbreathingEngine, PropellantDepletion, Rocket, depletion_factor
 from helpers import partials_error, run_component
 from mdo.errors import InputError
 
@@ -132,3 +132,105 @@ def test_airbreather_bad_parameter_raises():
     prob.model.add_subsystem("ab", AirbreathingEngine(num_nodes=1, rhov_ref=0.0))
     with pytest.raises(InputError, match="rhov_ref"):
         prob.setup()
+
+
+# ---------------------------------------------------------------------------------- propellant depletion
+
+M_DRY, WIDTH = 50.1e3, 100.0
+EMPTY = M_DRY - WIDTH   # no thrust left at or below this mass
+
+
+def test_depletion_factor_hand_values():
+    """The quintic smoothstep: 0 below m_dry - w, 1 from m_dry up, 1/2 with slope 15/(8 w) half way,
+    and the value and slope at s = 1/4: s^3 (10 - 15 s + 6 s^2) = 0.103515625, 30 s^2 (1 - s)^2 / w."""
+    m = EMPTY + WIDTH * np.array([-3.0, 0.0, 0.25, 0.5, 1.0, 40.0])
+    f, dfdm = depletion_factor(m, M_DRY, WIDTH, np.minimum, np.maximum)
+    np.testing.assert_allclose(f, [0.0, 0.0, 0.103515625, 0.5, 1.0, 1.0], rtol=1e-14, atol=0.0)
+    np.testing.assert_allclose(dfdm * WIDTH, [0.0, 0.0, 30 * 0.0625 * 0.5625, 1.875, 0.0, 0.0], rtol=1e-14,
+                               atol=0.0)
+    # C2 at both ends: the second derivative 60 s (1 - s)(1 - 2 s) / w^2 vanishes at s = 0 and 1
+    eps = 1e-4
+    for edge in (EMPTY, M_DRY):
+        lo = depletion_factor(edge - eps, M_DRY, WIDTH, min, max)[1]
+        hi = depletion_factor(edge + eps, M_DRY, WIDTH, min, max)[1]
+        assert abs(hi - lo) < 1e-9 / WIDTH
+    # float arithmetic (one node) and array arithmetic agree
+    for mi, fi in zip(m, f):
+        assert depletion_factor(float(mi), M_DRY, WIDTH, min, max)[0] == fi
+
+
+def test_rocket_thrust_fades_to_zero_below_the_dry_mass():
+    tau, p = np.array([1.0, 0.7, 1.0, 0.5, 0.9]), np.array([0.0, 2e4, 5e3, 0.0, 1e3])
+    m = np.array([EMPTY - 10.0, EMPTY, EMPTY + 0.5 * WIDTH, M_DRY, 2.47e5])
+    prob = run_component(Rocket(num_nodes=5), dict(throttle=tau, p=p, m=m))
+    thrust, mdot = prob.get_val("thrust"), prob.get_val("mdot")
+    net = tau * (4.0e6 - p * 7.0)
+    flow = tau * 4.0e6 / (9.80665 * 450.0)
+    np.testing.assert_array_equal(thrust[:2], 0.0)
+    np.testing.assert_array_equal(mdot[:2], 0.0)
+    np.testing.assert_allclose(thrust[2], 0.5 * net[2], rtol=1e-15)
+    np.testing.assert_allclose(mdot[2], 0.5 * flow[2], rtol=1e-15)
+    # from the dry mass up: eq. (7) to the last bit
+    np.testing.assert_array_equal(thrust[3:], net[3:])
+    np.testing.assert_array_equal(mdot[3:], flow[3:])
+
+
+def test_rocket_depletion_partials():
+    nn = 12
+    rng = np.random.default_rng(5)
+    # masses across the transition (and both sides of it), none on its edges
+    m = EMPTY + WIDTH * np.concatenate([rng.uniform(0.02, 0.98, nn - 3), [-0.5, 1.5, 30.0]])
+    prob = run_component(Rocket(num_nodes=nn), dict(throttle=rng.uniform(0.4, 1.0, nn), p=rng.uniform(0, 1e5, nn),
+                                                    m=m, m_dry=M_DRY, F_vac=3.8e6, Isp=445.0, A_e=6.5))
+    assert partials_error(prob.check_partials(method="cs", out_stream=None)) < RTOL_PARTIALS
+
+
+def test_propellant_depletion_component_values_and_partials():
+    nn = 8
+    rng = np.random.default_rng(9)
+    thr, mdot = rng.uniform(5e5, 2e6, nn), rng.uniform(20.0, 50.0, nn)
+    m = M_DRY - 250.0 + 250.0 * np.concatenate([rng.uniform(0.02, 0.98, nn - 2), [-1.0, 3.0]])
+    prob = run_component(PropellantDepletion(num_nodes=nn, depletion_width=250.0),
+                         dict(thrust_available=thr, mdot_available=mdot, m=m, m_dry=M_DRY))
+    f = depletion_factor(m, M_DRY, 250.0, np.minimum, np.maximum)[0]
+    np.testing.assert_allclose(prob.get_val("thrust"), f * thr, rtol=1e-15)
+    np.testing.assert_allclose(prob.get_val("mdot"), f * mdot, rtol=1e-15)
+    assert prob.get_val("thrust")[-2] == 0.0 and prob.get_val("mdot")[-1] == mdot[-1]
+    assert partials_error(prob.check_partials(method="cs", out_stream=None)) < RTOL_PARTIALS
+
+
+@pytest.mark.parametrize("comp", [Rocket, PropellantDepletion])
+def test_depletion_width_must_be_positive(comp):
+    prob = om.Problem(reports=False)
+    prob.model.add_subsystem("c", comp(num_nodes=1, depletion_width=0.0))
+    with pytest.raises(InputError, match="depletion_width"):
+        prob.setup()
+
+
+@pytest.mark.parametrize("mode", ["airbreathing", "rocket"])
+def test_depleting_ode_fused_equals_generic_equals_run_model(mode):
+    """Masses in and around the depletion band through the three evaluations of the ODE."""
+    from disciplines.ode import SpaceplaneODE
+    from helpers import run_ode, spaceplane_inputs
+    from mdo.propagation.fast_ode import FastODE
+    states = ("r", "lon", "lat", "v", "gamma", "chi", "m")
+    nn = 9
+    inputs = spaceplane_inputs(nn, np.random.default_rng(3), mode)
+    inputs["m"] = EMPTY + WIDTH * np.array([-1.0, 0.0, 0.1, 0.3, 0.5, 0.7, 0.95, 1.0, 5.0])
+    p = run_ode(SpaceplaneODE, {"mode": mode}, nn, inputs)
+    assert p.get_val("thrust")[0] == 0.0 and p.get_val("m_dot")[1] == 0.0
+    assert 0.0 < p.get_val("thrust")[2] < p.get_val("thrust")[4] * 1.01
+    ev = FastODE(SpaceplaneODE, {"mode": mode}, nn)
+    for k, v in inputs.items():
+        if k not in states and k not in ("alpha", "throttle"):
+            ev.set_input(k, v)
+    x = np.array([inputs[s] for s in states])
+    u = np.array([inputs[c] for c in ("alpha", "throttle")])
+    rates = [f"{s}_dot" for s in states]
+    for fused in (True, False):
+        out = np.full((len(states), nn), -1.0)
+        ev.kernel(list(states), ["alpha", "throttle"], rates, fused=fused)(x, u, None, out)
+        for i, s in enumerate(states):
+            np.testing.assert_allclose(out[i], p.get_val(f"{s}_dot"), rtol=1e-14, atol=1e-300, err_msg=s)
+        for name in ("thrust", "mdot"):
+            np.testing.assert_allclose(ev.output(name), p.get_val(name), rtol=1e-14, atol=1e-300)
