@@ -32,13 +32,13 @@ to the dry mass m_dry and falls to 0 over a width w below it,
 so f = 1 exactly for m >= m_dry (every trajectory that respects the dry mass is flown with the
 engine of eq. 7, bit for bit), f = 0 for m <= m_dry - w, and f is twice continuously
 differentiable in m and m_dry. The fade sits below m_dry, not above it, so that it never changes
-a trajectory that meets the burnout bound m >= m_dry a trajectory problem states anyway: with
-the fade above m_dry, the gradient-based NLP of the paper's ascent, whose iterates cross the
-burnout bound, took 3x more evaluations (and a warm start on a finer grid 1085 instead of 3);
-a trajectory that runs its tanks dry burns at most w of its structure, and its burnout-mass
-constraint reports it. m_dry is an input of shape (1,) in kg (a phase parameter or the vehicle
-model's dry mass); w is the option `depletion_width` (kg, default 100 kg: about 0.1 s of the
-rocket at full throttle). The rocket applies the factor inside `Rocket`; the air-breathing
+a trajectory that meets the burnout bound m_final >= m_dry of a trajectory problem: the iterates
+of the paper's ascent NLP cross that bound on their way (9 of 159 evaluations from the heuristic
+start burn down to 48 t), and with the fade above m_dry that solve took 3x more evaluations and
+its warm start on a finer grid 1085 instead of 3. A trajectory that runs its tanks dry burns at
+most w of its structure, and its burnout-mass constraint reports it. m_dry is an input of
+shape (1,) in kg (a phase parameter or the vehicle model's dry mass); w is the option
+`depletion_width` (kg, default 100 kg: about 0.1 s of the rocket at full throttle). The rocket applies the factor inside `Rocket`; the air-breathing
 engine is an FMU, so `PropellantDepletion` applies it to the FMU's thrust and fuel flow (the
 SpaceplaneODE wires it after the FMU). A fixed-step integrator with steps far longer than
 w / mdot steps over the fade: the mass then ends up to about one step's propellant below m_dry
