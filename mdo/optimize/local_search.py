@@ -244,6 +244,81 @@ def _slsqp_constrained(counted: _Counted, layout, x0, lower, upper, ftol) -> str
     res = minimize(lambda x: float(at(x)["shown_f"]), x0, jac=lambda x: jacobians(x)["df"], method="SLSQP",
                    bounds=list(zip(lower, upper)), constraints=constraints,
                    options={"ftol": ftol, "maxiter": 100 * max(d, 10)})
+    if res.status not in _QP_FAILURES:
+        return str(res.message)
+    # the linearised constraints have no solution in the box (far from the feasible set): go on with the
+    # elastic form of the same problem from the best point so far
+    log.debug("constrained SLSQP: %s after %d evaluations; elastic mode", res.message, counted.n)
+    return f"{res.message}; elastic mode: " + _slsqp_elastic(counted, layout, counted.best_x.copy(), lower,
+                                                              upper, ftol, at, jacobians)
+
+
+# SLSQP exit modes whose QP subproblem failed: constraints incompatible, singular matrices,
+# rank-deficient equality subproblem, positive directional derivative in the line search
+_QP_FAILURES = (4, 5, 6, 7, 8)
+
+
+def _slsqp_elastic(counted: _Counted, layout, x0, lower, upper, ftol, at, jacobians) -> str:
+    """SLSQP on the elastic problem: min f + sum_j w_j t_j over (x, t >= 0) with every constraint element
+    relaxed by its slack t_j (g - lower + t >= 0, upper - g + t >= 0, |g - equals| <= t).
+
+    Always feasible (t = the violations), smooth, and its minimum over t is eq. 5's L1 penalty, so it
+    minimises the penalty with the gradient information of the constraints: the elastic mode of SQP
+    codes (as in SNOPT) for starts where the linearised constraints cannot be met. The slacks' derivatives
+    are exact; the stencil is over x alone, so it costs what the plain problem's does.
+    """
+    d = x0.size
+    eq = layout.is_equality
+    rows = np.flatnonzero(eq | np.isfinite(layout.lower) | np.isfinite(layout.upper))
+    m = rows.size
+    w = layout.weights[rows]
+    lo_r = rows[~eq[rows] & np.isfinite(layout.lower[rows])]
+    hi_r = rows[~eq[rows] & np.isfinite(layout.upper[rows])]
+    eq_r = rows[eq[rows]]
+    pos = {int(j): k for k, j in enumerate(rows)}  # element -> its slack
+    slack_lo = np.array([pos[int(j)] for j in lo_r], dtype=int)
+    slack_hi = np.array([pos[int(j)] for j in hi_r], dtype=int)
+    slack_eq = np.array([pos[int(j)] for j in eq_r], dtype=int)
+
+    def split(z):
+        return z[:d], z[d:]
+
+    def cons(z):
+        x, t = split(z)
+        g = at(x)["shown_g"]
+        return np.concatenate([g[lo_r] - layout.lower[lo_r] + t[slack_lo], layout.upper[hi_r] - g[hi_r] + t[slack_hi],
+                               g[eq_r] - layout.equals[eq_r] + t[slack_eq], layout.equals[eq_r] - g[eq_r] + t[slack_eq]])
+
+    def cons_jac(z):
+        x, _ = split(z)
+        dg = jacobians(x)["dg"]  # (d, m_all)
+        blocks = []
+        for sign, el, sl in ((1.0, lo_r, slack_lo), (-1.0, hi_r, slack_hi), (1.0, eq_r, slack_eq),
+                             (-1.0, eq_r, slack_eq)):
+            jt = np.zeros((el.size, m))
+            jt[np.arange(el.size), sl] = 1.0
+            blocks.append(np.hstack([sign * dg[:, el].T, jt]))
+        return np.vstack(blocks)
+
+    # the objective over the largest weight: same minimum, but SLSQP's first quasi-Newton steps (identity
+    # Hessian) and its ftol then see O(1) slack gradients instead of O(w)
+    k = 1.0 / max(float(w.max()) if w.size else 1.0, 1.0)
+
+    def fun(z):
+        x, t = split(z)
+        return k * float(at(x)["shown_f"] + w @ t)
+
+    def grad(z):
+        x, _ = split(z)
+        return k * np.concatenate([jacobians(x)["df"], w])
+
+    p = at(x0)
+    t0 = layout.violations(p["shown_g"][None, :])[0][rows]
+    t0 = np.where(np.isfinite(t0), t0, 0.0)
+    bounds = list(zip(lower, upper)) + [(0.0, None)] * m
+    res = minimize(fun, np.concatenate([x0, t0]), jac=grad, method="SLSQP", bounds=bounds,
+                   constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+                   options={"ftol": ftol, "maxiter": 100 * max(d, 10)})
     return str(res.message)
 
 
