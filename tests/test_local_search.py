@@ -131,3 +131,22 @@ def test_aidea_with_constraints_solves_hs71():
     # the same run on the penalty alone (no constraint information for the local search) ends worse
     pen = aidea(lambda x: lay(*hs71(x)), LO, HI, options={"max_evals": 4000}, seed=0)
     assert pen.fun > res.fun + 1e-3
+
+
+def test_elastic_mode_minimises_the_exact_penalty_when_the_constraints_are_incompatible():
+    # min x s.t. x >= 2 and x <= 1 in [-5, 5]: no feasible point, SLSQP's QP is infeasible at once.
+    # phi = x + 10 (max(0, 2 - x) + max(0, x - 1)) is 20 - 9x below 1, x + 10 on [1, 2], 11x - 10
+    # above 2: its minimum is x = 1, phi = 11 (y: a second variable, (y - 0.5)^2 in the objective)
+    lay = PenaltyLayout(["lo", "hi"], [slice(0, 1), slice(1, 2)], np.array([2.0, -np.inf]),
+                        np.array([np.inf, 1.0]), np.array([np.nan, np.nan]), np.array([False, False]), 0.0, 10.0)
+
+    def full(x):
+        f = x[:, 0] + (x[:, 1] - 0.5) ** 2
+        g = np.column_stack([x[:, 0], x[:, 0]])
+        return lay(f, g), f, g
+
+    x0 = np.array([-3.0, 2.0])
+    res = local_search(full, x0, full(x0[None])[0][0], -5 * np.ones(2), 5 * np.ones(2), 1000, layout=lay)
+    assert "elastic mode" in res.message
+    assert res.x == pytest.approx([1.0, 0.5], abs=1e-5)
+    assert res.fun == pytest.approx(11.0, abs=1e-5)
