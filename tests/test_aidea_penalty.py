@@ -100,3 +100,11 @@ def test_continuity_rule_of_a_trajectory_inside_a_larger_model():
     flags = {name: rule(name, meta) for name, meta in p.model.get_constraints().items()}
     assert flags["traj.p0.continuity.control_jumps:theta"] and flags["traj.linkage.p0__p1:theta"]
     assert not flags["traj.p1.final:x"]
+
+
+def test_layout_from_plain_bounds():
+    lay = PenaltyLayout.from_bounds(lower=[25.0, -np.inf, 0.0], upper=[np.inf, np.inf, 1.0],
+                                    equals=[np.nan, 40.0, np.nan], continuity=[False, False, True],
+                                    w_alpha=7.0, w_beta=100.0)
+    # 25 - 20 = 5 below, |41 - 40| = 1 off, 1.5 - 1 = 0.5 above (a w_alpha element)
+    assert lay(np.array([1.0]), np.array([[20.0, 41.0, 1.5]]))[0] == pytest.approx(1 + 500 + 100 + 3.5)

@@ -1,10 +1,11 @@
-"""Optimisation: AIDEA (pure algorithm), its archive clustering, and the AIDEA OpenMDAO driver."""
+"""Optimisation: AIDEA and MP-AIDEA (pure algorithm), the eq. 5 penalty, archive clustering, the AIDEA driver."""
 from mdo.optimize.aidea import AIDEAResult, Archive, aidea
 from mdo.optimize.clustering import Cluster, mean_shift, rank_clusters
 from mdo.optimize.options import PRESETS, AIDEAOptions
+from mdo.optimize.penalty import PenaltyLayout
 
 __all__ = ["aidea", "AIDEAResult", "Archive", "AIDEAOptions", "PRESETS", "Cluster", "mean_shift",
-           "rank_clusters", "AIDEADriver", "BatchEvaluator"]
+           "rank_clusters", "PenaltyLayout", "AIDEADriver", "BatchEvaluator"]
 
 
 def __getattr__(name):

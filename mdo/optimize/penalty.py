@@ -106,6 +106,21 @@ class PenaltyLayout:
         cat = (lambda parts, dt=float: np.concatenate(parts).astype(dt) if parts else np.empty(0, dtype=dt))
         return cls(names, slices, cat(lo), cat(hi), cat(eq), cat(cont, bool), float(w_alpha), float(w_beta))
 
+    @classmethod
+    def from_bounds(cls, lower=None, upper=None, equals=None, continuity=None, w_alpha: float = 1000.0,
+                    w_beta: float = 1000.0) -> "PenaltyLayout":
+        """A layout for a plain constraint vector g (m,): lower <= g <= upper, g == equals where equals is
+        not NaN (None: no such bound); `continuity` (m,) bool marks the w_alpha elements. For `aidea`."""
+        arrays = [np.atleast_1d(np.asarray(v, dtype=float)) for v in (lower, upper, equals) if v is not None]
+        if not arrays:
+            raise ValueError("from_bounds needs at least one of lower, upper, equals")
+        m = arrays[0].size
+        lo = np.full(m, -np.inf) if lower is None else np.broadcast_to(np.asarray(lower, float), (m,)).copy()
+        hi = np.full(m, np.inf) if upper is None else np.broadcast_to(np.asarray(upper, float), (m,)).copy()
+        eq = np.full(m, np.nan) if equals is None else np.broadcast_to(np.asarray(equals, float), (m,)).copy()
+        cont = np.zeros(m, bool) if continuity is None else np.broadcast_to(np.asarray(continuity, bool), (m,)).copy()
+        return cls(["g"], [slice(0, m)], lo, hi, eq, cont, float(w_alpha), float(w_beta))
+
     @property
     def size(self) -> int:
         return int(self.lower.size)
