@@ -61,6 +61,25 @@ def nlp_path(prob, traj) -> dict:
     return {k: np.concatenate(v) for k, v in cols.items()}
 
 
+def _drop_unchecked_bounds(study: Study, traj, report) -> None:
+    """Forget path violations of the state bounds the study holds at segment starts only (the paper's reading
+    of the phase-1 speed bound); a path constraint of the same name is still checked (its own bounds)."""
+    skip = set(study.certification.bounds_at_segment_starts_only)
+    if not skip:
+        return
+    kept = []
+    for v in report.violations:
+        ph, name, kind, bound = v[:4]
+        if f"{ph}.{name}" in skip:
+            spec = traj.phases[ph].spec
+            st = next(s for s in spec.states if s.name == name)
+            held_by_path = any(pc.name == name and getattr(pc, kind) == bound for pc in spec.path_constraints)
+            if getattr(st, kind) == bound and not held_by_path:
+                continue
+        kept.append(v)
+    report.violations = kept
+
+
 def solve_guess(study: Study, guess: dict, reshoot: bool = True, recorder_dir: str | None = None,
                 label: str = "solve") -> dict:
     """Converge and certify one first guess. Returns a JSON-ready dict (the solution under 'solution',
@@ -88,6 +107,7 @@ def solve_guess(study: Study, guess: dict, reshoot: bool = True, recorder_dir: s
         path = nlp_path(prob, traj)
         prob.cleanup()
         report = refine(traj, sol, method=cert.method, rtol=cert.rtol)
+        _drop_unchecked_bounds(study, traj, report)
         reasons = certify(report, cert.final_tolerances, cert.max_violation)
         if not res.success:
             reasons = ["the NLP did not converge: " + str(getattr(res, "exit_status", "") or "")] + reasons

@@ -13,6 +13,7 @@ import hashlib
 import importlib
 import json
 import os
+import sys
 
 import numpy as np
 
@@ -142,6 +143,10 @@ def _import_ode(sec: Section, key: str, raw: str):
     if not isinstance(raw, str) or raw.count(":") != 1:
         raise sec.error(key, f"an import path 'package.module:Class' expected, found {raw!r}")
     mod, _, cls = raw.partition(":")
+    # an ODE module that sits next to its study imports without setting PYTHONPATH
+    here = os.path.dirname(os.path.abspath(sec.ctx.file))
+    if here not in sys.path:
+        sys.path.append(here)
     try:
         module = importlib.import_module(mod)
     except ImportError as err:
@@ -490,6 +495,16 @@ def _certification(sec: Section, phases, metas):
         growth=sec.take("growth", number(1.0, strict_lower=True), 1.5),
         method=sec.take("method", text(CERT_METHODS), "DOP853"),
         rtol=sec.take("rtol", number(0.0, strict_lower=True), 1e-9))
+    raw = sec.take("bounds_at_segment_starts_only", None, [])
+    if not isinstance(raw, list):
+        raise sec.error("bounds_at_segment_starts_only", f"a list of 'phase.state' names expected, found {raw!r}")
+    for i, name in enumerate(raw):
+        pn, _, var = str(name).partition(".")
+        if pn not in phases or var not in {s.name for s in phases[pn].states}:
+            raise sec.ctx.error(sec.path + ("bounds_at_segment_starts_only", i),
+                                f"a 'phase.state' name expected (a state of one of the phases {list(phases)}), "
+                                f"found {name!r}")
+    c.bounds_at_segment_starts_only = [str(n) for n in raw]
     sec.done()
     return c
 

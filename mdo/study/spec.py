@@ -94,6 +94,9 @@ class CertificationStudy:
     growth: float = 1.5
     method: str = "DOP853"
     rtol: float = 1e-9
+    # 'phase.state' whose bounds the study holds at the segment initial states only (NLP variable bounds),
+    # not along the flown path: the refinement does not check them between segment starts
+    bounds_at_segment_starts_only: list[str] = field(default_factory=list)
 
 
 @dataclass
