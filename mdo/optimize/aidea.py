@@ -441,7 +441,10 @@ class _Run:
 
     def _local_search(self, p: _Population) -> None:
         o, ev = self.o, self.ev
-        budget = min(o.local_search_max_evals, ev.remaining)
+        # the reference's share: with several populations each local search gets at most its share of what
+        # is left (but D evaluations at least), always capped by the remaining budget
+        share = max(ev.remaining // len(self.pops), self.dim) if len(self.pops) > 1 else ev.remaining
+        budget = min(o.local_search_max_evals, share, ev.remaining)
         if self.layout is not None:
             ls = local_search(ev.full, p.bx, p.bf, self.wl, self.wu, budget, o.local_search_ftol,
                               self.ls_method, self.layout)

@@ -155,7 +155,14 @@ def local_search(evaluate: Callable, x0: np.ndarray, f0: float, lower: np.ndarra
         elif layout is None or layout.size == 0:
             message = _slsqp_unconstrained(counted, x0, lower, upper, ftol)
         else:
-            message = _slsqp_constrained(counted, layout, x0, lower, upper, ftol)
+            # a solve that ends on a failed QP or line search (its quasi-Newton model gone bad) starts
+            # again from the best point with a fresh model, while that still gains
+            for _ in range(_MAX_SOLVES):
+                before = counted.best_phi
+                message = _slsqp_constrained(counted, layout, counted.best_x.copy(), lower, upper, ftol)
+                gained = before - counted.best_phi
+                if not message.startswith(_RETRY) or gained <= _RETRY_GAIN * max(1.0, abs(before)):
+                    break
     except _BudgetSpent:
         message = "evaluation budget of the local search spent"
     log.debug("local search (%s): %d evaluations in %d calls, phi %.6g -> %.6g (%s)", method, counted.n,
@@ -252,6 +259,12 @@ def _slsqp_constrained(counted: _Counted, layout, x0, lower, upper, ftol) -> str
     return f"{res.message}; elastic mode: " + _slsqp_elastic(counted, layout, counted.best_x.copy(), lower,
                                                               upper, ftol, at, jacobians)
 
+
+_MAX_SOLVES = 10
+_RETRY_GAIN = 1e-3  # relative gain of the penalty a solve must make for another one to follow
+# messages (of the first solve) after which a fresh solve from the best point may still gain
+_RETRY = ("Inequality constraints incompatible", "Positive directional derivative", "Singular matrix",
+          "More than 3*n iterations", "Iteration limit")
 
 # SLSQP exit modes whose QP subproblem failed: constraints incompatible, singular matrices,
 # rank-deficient equality subproblem, positive directional derivative in the line search
