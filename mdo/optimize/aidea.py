@@ -24,6 +24,8 @@ local search and its restart. The rules that need more than one population:
   known basin: it gets no local search, its point is not a new minimum, and the
   population restarts globally. Each population's first two local searches after
   every completed round of global restarts skip the test, as in the reference.
+  Without a local search (local_search=False) every radius is zero and the test
+  never fires: the populations then only restart locally.
 - Adaptive bubble (the paper's adaptive local restart; reference 1.9). A set of
   D + 1 candidate bubble radii, initialised from the distances between the
   populations' best points (after the first round) or between all archived minima

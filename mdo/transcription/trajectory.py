@@ -243,5 +243,7 @@ class Trajectory(om.Group):
         return self.batch.evaluate_design_batch(dv)
 
     def penalty(self, dv: dict, w_alpha=1.0, w_beta=1000.0):
-        """Eq. 5 for a batch of candidates (driver-scaled units), finite for failed ones."""
+        """Eq. 5 for a batch of candidates (driver-scaled units), finite for failed ones: w_alpha weighs the
+        control jumps and control linkages, w_beta every other constraint (mdo.optimize.penalty, the AIDEA
+        driver's own function)."""
         return self.batch.penalty(dv, w_alpha, w_beta)
