@@ -29,20 +29,24 @@ to the dry mass m_dry and falls to 0 over a width w below it,
 
     s = clip((m - m_dry) / w + 1, 0, 1),   f = s^3 (10 - 15 s + 6 s^2)   (quintic smoothstep, C2)
 
-so f = 1 exactly for m >= m_dry (every trajectory that respects the dry mass is flown with the
+so f = 1 exactly for m >= m_dry (every trajectory that keeps its dry mass is flown with the
 engine of eq. 7, bit for bit), f = 0 for m <= m_dry - w, and f is twice continuously
-differentiable in m and m_dry. The fade sits below m_dry, not above it, so that it never changes
-a trajectory that meets the burnout bound m_final >= m_dry of a trajectory problem: the iterates
-of the paper's ascent NLP cross that bound on their way (9 of 159 evaluations from the heuristic
-start burn down to 48 t), and with the fade above m_dry that solve took 3x more evaluations and
-its warm start on a finer grid 1085 instead of 3. A trajectory that runs its tanks dry burns at
-most w of its structure, and its burnout-mass constraint reports it. m_dry is an input of
-shape (1,) in kg (a phase parameter or the vehicle model's dry mass); w is the option
-`depletion_width` (kg, default 100 kg: about 0.1 s of the rocket at full throttle). The rocket applies the factor inside `Rocket`; the air-breathing
-engine is an FMU, so `PropellantDepletion` applies it to the FMU's thrust and fuel flow (the
-SpaceplaneODE wires it after the FMU). A fixed-step integrator with steps far longer than
-w / mdot steps over the fade: the mass then ends up to about one step's propellant below m_dry
-and stays there (f = 0).
+differentiable in m and m_dry. m_dry is an input of shape (1,) in kg (a phase parameter or the
+vehicle model's dry mass); w is the option `depletion_width` (kg, default 5 t).
+
+Why below m_dry and why 5 t. The fade is a model of what happens past the burnout bound
+m_final >= m_dry that a trajectory problem states anyway, so it must not change any trajectory
+that meets the bound; it bounds and smooths the infeasible side instead, where a search samples
+and where NLP iterates pass (from the paper's ascent heuristic start, 9 of 159 SLSQP evaluations
+burn down to 48 t). It must also be resolved by the fixed-step grids of a transcription: the
+rocket burns 906 kg/s in RK4 steps of 3-33 s. Measured on the ascent NLP (heuristic start and the
+(4.8, 20.5) deg start): with a 100 kg fade above m_dry the first solve took 3x more evaluations;
+with 100 kg below m_dry the second took 13x more and ended on a spurious optimum the refinement
+refused (54 m/s of RK4 error); with 5 t below m_dry both converge as without depletion (m_p
+within 0.3 kg from the heuristic start, 6 kg from the other). A trajectory that runs dry burns at most w of its
+structure, and its burnout constraint reports it. The rocket applies the factor inside
+`Rocket`; the air-breathing engine is an FMU, so `PropellantDepletion` applies it to the FMU's
+thrust and fuel flow (the SpaceplaneODE wires it after the FMU).
 """
 from __future__ import annotations
 
@@ -69,8 +73,8 @@ _G0 = np.array(G0)              # 0-d: as a ufunc operand it skips the Python-sc
 
 #: Default dry mass (kg) of the depletion model: the ascent vehicle's (VehicleMass defaults).
 M_DRY_DEFAULT = 50.1e3
-#: Default width (kg) of the depletion transition.
-DEPLETION_WIDTH = 100.0
+#: Default width (kg) of the depletion fade below the dry mass (module docstring).
+DEPLETION_WIDTH = 5000.0
 
 
 @jitable

@@ -6,7 +6,8 @@ import openmdao.api as om
 import pytest
 
 from disciplines.environment import us76
-from disciplines.propulsion import AirbreathingEngine, PropellantDepletion, Rocket, depletion_factor
+from disciplines.propulsion import (DEPLETION_WIDTH, AirbreathingEngine, PropellantDepletion, Rocket,
+                                   depletion_factor)
 from helpers import partials_error, run_component
 from mdo.errors import InputError
 
@@ -136,7 +137,7 @@ def test_airbreather_bad_parameter_raises():
 
 # ---------------------------------------------------------------------------------- propellant depletion
 
-M_DRY, WIDTH = 50.1e3, 100.0
+M_DRY, WIDTH = 50.1e3, DEPLETION_WIDTH
 EMPTY = M_DRY - WIDTH   # no thrust left at or below this mass
 
 
