@@ -407,6 +407,7 @@ def main(argv=None):
     figures: dict = {"protocol_seeds": args.seeds}
     top_success = {o: 0 for o in opts}
     top_median = {o: 0 for o in opts}
+    ranked = set()  # the optimisers with at least one row in the table
     print(f"\n{'problem':14s} {'optimiser':16s} {'success':>8s}  {'median':>12s}  {'best':>12s}  {'runs':>4s}  "
           f"{'s/run':>6s}")
     for fname, p in probs.items():
@@ -428,6 +429,7 @@ def main(argv=None):
             continue
         max_sr = max(v[0] for v in rows.values())
         min_med = min(v[1] for v in rows.values())
+        ranked.update(rows)
         for opt, (sr, med, low, n, ts) in rows.items():
             m_sr = "*" if sr == max_sr and max_sr > 0 else " "  # when no run succeeds, no one is top
             m_med = "*" if med <= min_med + 1e-12 * abs(min_med) else " "
@@ -439,7 +441,7 @@ def main(argv=None):
             figures[f"{fname}_{opt}_median_{unit}"] = med if np.isfinite(med) else None
     print("* = top success rate (when any run succeeds) / lowest median on the problem (ties share it)")
     print("rows where each optimiser has the top success rate / the lowest median:")
-    for opt in opts:
+    for opt in (o for o in opts if o in ranked):
         print(f"  {opt:16s} {top_success[opt]:3d} / {top_median[opt]:3d}")
         figures[f"rows_top_success_rate_{opt}"] = top_success[opt]
         figures[f"rows_lowest_median_{opt}"] = top_median[opt]
