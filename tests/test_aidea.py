@@ -43,7 +43,7 @@ def test_batch_and_point_by_point_give_identical_runs():
 
 
 @pytest.mark.parametrize("budget", [20, 21, 59, 137, 500, 1003])
-@pytest.mark.parametrize("preset", ["maddock2018", "reference"])
+@pytest.mark.parametrize("preset", ["maddock2018", "reference", "mp-aidea"])
 def test_budget_is_never_exceeded(budget, preset):
     calls = []
 
@@ -179,6 +179,12 @@ BAD = [
     (dict(options={"rho": 1.5}), "rho"),
     (dict(options={"no_such_option": 1}), "no_such_option"),
     (dict(preset="no_such_preset"), "preset"),
+    (dict(options={"n_populations": 0}), "n_populations"),
+    (dict(options={"n_pop": None, "n_pop_min": 3}), "n_pop_min"),
+    (dict(options={"local_search": "bfgs"}), "local_search"),
+    (dict(options={"exclusion": "sphere"}), "exclusion"),
+    (dict(options={"delta_local": None}), "delta_local"),
+    (dict(preset="mp-aidea", options={"basin_min_count": 0}), "basin_min_count"),
 ]
 
 

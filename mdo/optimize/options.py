@@ -145,6 +145,8 @@ def _check(o: AIDEAOptions) -> None:
     _need(o.max_local_restarts is None or (isinstance(o.max_local_restarts, (int, np.integer))
                                             and o.max_local_restarts >= 0),
           "max_local_restarts", "an integer >= 0 or None (adaptive)", o.max_local_restarts)
+    _need(isinstance(o.n_pop_min, (int, np.integer)) and o.n_pop_min >= 5, "n_pop_min", "an integer >= 5",
+          o.n_pop_min)
     _need(isinstance(o.n_populations, (int, np.integer)) and o.n_populations >= 1, "n_populations",
           "an integer >= 1", o.n_populations)
     _need(o.delta_local is None or 0 < o.delta_local <= 1, "delta_local",
