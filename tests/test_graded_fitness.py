@@ -36,13 +36,15 @@ def test_lanes_inside_the_domain_are_bit_for_bit_unchanged():
         assert np.all(flown == 9)
 
 
-def test_stop_at_a_later_stage_keeps_the_step_start():
-    """x' = 1, RK4, 10 steps of 0.1: the stages of step k are at 0.1 k, +0.05, +0.05, +0.1. With the
-    domain x <= 0.47 the last stage of step 4 (0.5) is out: the lane keeps x_4 = 0.4 after 4 steps."""
+@pytest.mark.parametrize("method", ["rk4", "bs3"])
+def test_a_step_ending_outside_the_domain_is_not_taken(method):
+    """x' = 1, 10 steps of 0.1 from 0 (exact in RK4 and BS3): x_k = 0.1 k. With the domain x <= 0.47
+    the step from 0.4 ends at 0.5, outside (seen at the next step's first stage, or at BS3's last
+    stage, which is the same state): the lane keeps x_4 = 0.4 after 4 steps, with zero rates."""
     def rhs(x, u, t, out):
         out[...] = 1.0
         return out
-    plan = FixedStepPlan("rk4", 10)
+    plan = FixedStepPlan(method, 10)
     flown = np.empty(2, dtype=int)
     rates = np.empty((1, 11, 2))
     x, rec = propagate_fixed(rhs, np.zeros((1, 2)), np.array([1.0, 0.3]), plan, rates=rates, flown=flown,
@@ -55,9 +57,8 @@ def test_stop_at_a_later_stage_keeps_the_step_start():
 
 
 def test_stop_at_a_step_start_goes_back_one_step():
-    """x' = x, RK4, h = 0.1: the last stage of step 0 is at 1 + h + h^2/2 = 1.105 and the step ends at
-    1.10517; with the domain x <= 1.1051 the start of step 1 (its first stage) is out, so the lane keeps
-    the start of step 0. With one step, the check of the end state does the same."""
+    """x' = x, RK4, h = 0.1: the first step ends at 1.10517 (> 1.1051, outside the domain), so the
+    lane keeps x_0 = 1 and flew 0 steps; with one step, the check of the end state does the same."""
     dom = lambda x: x[0] > 1.1051  # noqa: E731
     for steps, dt in ((5, 0.5), (1, 0.1)):
         flown = np.empty(1, dtype=int)
@@ -77,6 +78,9 @@ def test_non_finite_rates_stop_a_lane_and_the_others_go_on():
     assert np.all(np.isfinite(x))
     assert flown[2] == 20 and flown[0] < 20 and flown[1] < 20
     assert np.all(x[0, :2] < 0.55)
+    # x' = 1/(0.55 - x) from 0.54 is x(t) = 0.55 - sqrt(1e-4 - 2 t), singular at t = 5e-5, inside
+    # step 0: that step jumps past the singularity, out of the domain, so the lane keeps its start
+    assert flown[1] == 0 and x[0, 1] == 0.54
 
 
 # ------------------------------------------------------------- t_unflown in both evaluation paths

@@ -172,7 +172,7 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
 
 
 def _outside(k, xi, domain):
-    """(B,) bool: lanes whose rates k are not all finite or whose stage state xi is out of the domain."""
+    """(B,) bool: lanes whose rates k are not all finite or whose state xi is out of the domain."""
     bad = ~np.isfinite(k).all(axis=0)
     if domain is not None:
         extra = domain(xi)
@@ -183,7 +183,17 @@ def _outside(k, xi, domain):
 
 def _propagate_stopping(rhs, x0, dt, plan, u, t0, rates, flown, domain):
     """propagate_fixed with lanes stopped at the edge of the domain (see there). Kept apart from
-    the plain loop so that the hot path without stopping pays nothing for it."""
+    the plain loop so that the hot path without stopping pays nothing for it.
+
+    The checks cost a few array operations each, against a right-hand side of a few tens of
+    microseconds, so they are made once per step, not at every stage: the domain at the
+    evaluation at the step's start state (the first stage; for FSAL tableaux the last stage of
+    the step before, at the same state) and finiteness of the state the step ends at. A stage
+    that leaves the domain inside a step goes unnoticed unless it makes the step's result
+    non-finite, which then stops the lane at the step's start. A stopped lane's rates are set to
+    zero after every evaluation, so its stages are evaluated at its stop state (inside the
+    domain: no non-finite values, which would send a compiled kernel to its general fallback).
+    """
     x = np.array(x0, dtype=float, copy=True)
     nx, nb = x.shape
     dt = np.asarray(dt, dtype=float)
@@ -209,15 +219,25 @@ def _propagate_stopping(rhs, x0, dt, plan, u, t0, rates, flown, domain):
     stage_list = plan._stage_list
     have_first = False
     stopped = np.zeros(nb, dtype=bool)
+    any_stopped = False
     n_flown = np.full(nb, steps, dtype=int)
     start = x.copy()   # the state at the start of the current step
     prev = x.copy()    # ... and of the step before
+
+    def stop(lanes, state, n):
+        nonlocal any_stopped
+        x[:, lanes] = state[:, lanes]
+        kr[0][:, lanes] = 0.0   # an FSAL tableau's next first stage
+        n_flown[lanes] = n
+        stopped[lanes] = True
+        any_stopped = True
+
     for step in range(steps):
         prev, start = start, prev
         start[...] = x
         idx = stage_list[step]
         last = step == steps - 1
-        hit_first = hit_later = None
+        out_first = out_end = None
         for i in range(s):
             if i == 0 and have_first:
                 continue
@@ -239,16 +259,12 @@ def _propagate_stopping(rhs, x0, dt, plan, u, t0, rates, flown, domain):
             r = rhs(xi, None if u is None else u[ti], times[ti], ki)
             if r is not ki:
                 ki[...] = r
-            bad = _outside(ki, xi, domain)
-            bad &= ~stopped
-            if bad.any():
-                if i == 0:
-                    hit_first = bad
-                else:
-                    hit_later = bad if hit_later is None else hit_later | bad
-                stopped |= bad
-            if stopped.any():
-                ki[:, stopped] = 0.0
+            if any_stopped:
+                np.copyto(ki, 0.0, where=stopped)
+            if i == 0:                       # at the step's start state
+                out_first = _outside(ki, xi, domain)
+            elif fsal and i == s - 1:        # at the step's end state (the next step's first stage)
+                out_end = _outside(ki, xi, domain)
         if rates is not None:
             rates[:, step] = kr[0]
         if fsal and not last:
@@ -259,12 +275,18 @@ def _propagate_stopping(rhs, x0, dt, plan, u, t0, rates, flown, domain):
             for j, c in bh:
                 multiply(c, kr[j], out=tmp)
                 add(x, tmp, out=x)
-        if hit_later is not None:
-            x[:, hit_later] = start[:, hit_later]
-            n_flown[hit_later] = step
-        if hit_first is not None:
-            x[:, hit_first] = prev[:, hit_first]
-            n_flown[hit_first] = max(step - 1, 0)
+        if out_end is None:
+            out_end = ~np.isfinite(x).all(axis=0)
+        if any_stopped:
+            if out_first is not None:
+                out_first &= ~stopped
+            out_end &= ~stopped
+        if out_first is not None and out_first.any():
+            # the step's start is out: back to the start of the step before
+            stop(out_first, prev, max(step - 1, 0))
+            out_end &= ~out_first
+        if out_end.any():
+            stop(out_end, start, step)
         pos = rec_pos.get(step + 1)
         if pos is not None:
             rec[:, pos] = x
@@ -280,12 +302,10 @@ def _propagate_stopping(rhs, x0, dt, plan, u, t0, rates, flown, domain):
     else:
         bad = ~np.isfinite(x).all(axis=0) & ~stopped
     if bad.any():
-        x[:, bad] = start[:, bad]
-        n_flown[bad] = steps - 1
-        stopped |= bad
-    if stopped.any():
+        stop(bad, start, steps - 1)
+    if any_stopped:
         end_rate[:, stopped] = 0.0
-        # the record after the stop repeats the stop state (rates zero)
+        # the record after the stop repeats the stop state, with zero rates
         after = (plan.record[:, None] > n_flown[None, :]) & stopped[None, :]
         np.copyto(rec, x[:, None, :], where=after[None])
         if rates is not None:
