@@ -81,16 +81,17 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
     Returns (x_final (nx, B), x_record (nx, len(plan.record), B)).
 
     Stopping lanes at the edge of the model's domain (when `flown`, an int (B,) array, is given;
-    it receives the number of steps each lane flew). After every evaluation of the right-hand
-    side, a lane is out of the domain if a rate is not finite or if domain(x_stage) (a (B,) bool
-    array, or None) says so. A lane out of the domain in some stage of step k is stopped: from
-    then on its rates are zero and its state is the last one known to lie inside the domain --
-    the start of step k, or of step k - 1 if the start of step k (its first stage) is itself
-    outside. The state at the segment end is evaluated once more (the rate at the end, which
-    `rates` needs anyway) unless the plan has no stage at tau = 1; without a domain only its
-    finiteness is tested. The recorded states after the stop repeat the stop state and their
-    rates are zero, so every returned value is finite for finite inputs. Lanes that stay in the
-    domain get the same results, bit for bit, as without stopping.
+    it receives the number of steps each lane flew). A state is out of the domain if a rate
+    evaluated there is not finite or if domain(x) (a (B,) bool array, or None; called right after
+    the right-hand side was evaluated at x, so it may read the evaluator's outputs) says so. Each
+    step start is tested (and so each step end: it is the next start), and a step that ends
+    non-finite is out as well. A lane is stopped at the last step start inside the domain: if
+    step k ends outside, the lane keeps the start of step k and flew k steps. The state at the
+    segment end is evaluated once more (the rate at the end, which `rates` needs anyway) unless
+    the plan has no stage at tau = 1; then only its finiteness is tested. A stopped lane's rates
+    are zero from then on, the recorded states after the stop repeat the stop state, so every
+    returned value is finite for finite inputs. Lanes that stay in the domain get the same
+    results, bit for bit, as without stopping.
     """
     if flown is not None:
         return _propagate_stopping(rhs, x0, dt, plan, u, t0, rates, flown, domain)

@@ -5,10 +5,10 @@ one independent trajectory of the batch: a segment, a candidate, or a
 perturbed copy of either.
 
 The model's domain. Every segment is propagated with lanes stopped at the edge of the domain
-(mdo.propagation.rk.propagate_fixed): a lane whose rates are not finite, or whose state or ODE
-output named in `domain_checks` (the phase's validity checks: name, lower, upper) leaves its
-range at some Runge-Kutta stage, keeps its last state inside the domain, with zero rates, to
-the end of the segment. So every value computed from finite inputs is finite -- a random
+(mdo.propagation.rk.propagate_fixed): a lane whose Runge-Kutta step ends where its rates are
+not finite, or where a state or ODE output named in `domain_checks` (the phase's validity
+checks: name, lower, upper) is out of its range, keeps the start of that step, its last state
+inside the domain, with zero rates, to the end of the segment. So every value computed from finite inputs is finite -- a random
 candidate in the bounds gives finite segment end states, path points and defects -- and the
 stop shows up where it belongs: in the constraints (the stop state is far from where the
 segment should have gone) and in the fraction of the segment flown (1 for a lane never
