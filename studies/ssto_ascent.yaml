@@ -18,7 +18,7 @@ vehicle:
     F_vac: 4 MN
     Isp: 450 s
     A_e: 7 m**2
-    m_dry: m_dry            # thrust and propellant flow fade to zero as the mass nears it (propellant depletion)
+    m_dry: m_dry            # thrust and propellant flow fade to zero below it (propellant depletion)
 
 initial: {r: R_e + 5 km, lon: 0 deg, lat: 0 deg, v: 400 m/s, gamma: 6 deg, chi: 90 deg, m: m0}
 
