@@ -22,7 +22,7 @@ def build_phase(study: Study, ph: PhaseStudy, first: bool, steps: int | None = N
     npath = ph.path_points if steps == ph.steps_per_segment else _path_points(ph, steps)
     phase = Phase(ph.ode_class, ph.ode_options, num_segments=ph.segments, num_control_nodes=ph.control_nodes,
                   steps_per_segment=steps, method=ph.method, control_interp=ph.control_interp,
-                  num_path_points=npath)
+                  num_path_points=npath, **study.extra.get("phase_options", {}))
     for s in ph.states:
         phase.add_state(s.name, lower=s.lower, upper=s.upper, ref=s.ref, defect_ref=s.defect_ref,
                         fix_initial=first)

@@ -80,48 +80,57 @@ def _drop_unchecked_bounds(study: Study, traj, report) -> None:
     report.violations = kept
 
 
+def solve_round(study: Study, prob, traj, start: dict, label: str = "solve") -> dict:
+    """One NLP solve of `prob` (set up, its Trajectory `traj`) from `start`, refined and checked. Returns the
+    round's figures; the solution, the refinement report, the Trajectory and the NLP's path under
+    'solution', '_report', '_traj', '_nlp_path'."""
+    cert = study.certification
+    set_guess(prob, traj, start)
+    t0 = time.perf_counter()
+    with contextlib.redirect_stdout(io.StringIO()) as said:  # scipy's banner: the result is logged below
+        prob.run_driver()
+    if said.getvalue().strip():
+        _log.debug("%s: the driver said: %s", label, said.getvalue().strip())
+    res = prob.driver.result
+    t_nlp = time.perf_counter() - t0
+    sol = get_guess(prob, traj)
+    J = float(np.asarray(prob.get_val("objective.J")).ravel()[0])
+    path = nlp_path(prob, traj)
+    report = refine(traj, sol, method=cert.method, rtol=cert.rtol)
+    _drop_unchecked_bounds(study, traj, report)
+    reasons = certify(report, cert.final_tolerances, cert.max_violation)
+    if not res.success:
+        reasons = ["the NLP did not converge: " + str(getattr(res, "exit_status", "") or "")] + reasons
+    return {"success": bool(res.success), "objective_nlp": J, "objective_refined": refined_objective(study, report, J),
+            "model_evals": int(getattr(res, "model_evals", 0) or 0),
+            "deriv_evals": int(getattr(res, "deriv_evals", 0) or 0), "nlp_s": t_nlp,
+            "final_errors": {f"{ph}.{name}": float(err) for ph, name, _, _, err in report.final_errors},
+            "max_violation": float(report.max_relative_violation), "reasons": reasons,
+            "solution": sol, "_report": report, "_traj": traj, "_nlp_path": path}
+
+
 def solve_guess(study: Study, guess: dict, reshoot: bool = True, recorder_dir: str | None = None,
                 label: str = "solve") -> dict:
-    """Converge and certify one first guess. Returns a JSON-ready dict (the solution under 'solution',
-    the last refinement report under '_report', not serialised)."""
+    """Converge and certify one first guess, growing the grid until certified (see the module docstring).
+    Returns the last round's figures (solve_round) with 'certified', 'rounds' and the totals."""
     cert = study.certification
     steps = tuple(ph.steps_per_segment for ph in study.phases.values())
     t0 = time.perf_counter()
-    rounds, evals, devals = [], 0, 0
-    out = {"certified": False, "success": False, "objective_nlp": None, "objective_refined": None}
+    rounds, evals, devals, out = [], 0, 0, {}
     for k in range(cert.max_rounds):
         rec = None if recorder_dir is None else os.path.join(recorder_dir, f"{label}_round{k + 1}.sql")
         prob, traj = build_problem(study, "multiple", steps=steps, recorder=rec)
         start = single_to_multiple(traj, guess) if (reshoot and k == 0) else guess
-        set_guess(prob, traj, start)
-        t_nlp = time.perf_counter()
-        with contextlib.redirect_stdout(io.StringIO()) as said:  # scipy's banner: the result is logged below
-            prob.run_driver()
-        if said.getvalue().strip():
-            _log.debug("%s: the driver said: %s", label, said.getvalue().strip())
-        res = prob.driver.result
-        evals += int(getattr(res, "model_evals", 0) or 0)
-        devals += int(getattr(res, "deriv_evals", 0) or 0)
-        sol = get_guess(prob, traj)
-        J = float(np.asarray(prob.get_val("objective.J")).ravel()[0])
-        path = nlp_path(prob, traj)
+        out = solve_round(study, prob, traj, start, label)
         prob.cleanup()
-        report = refine(traj, sol, method=cert.method, rtol=cert.rtol)
-        _drop_unchecked_bounds(study, traj, report)
-        reasons = certify(report, cert.final_tolerances, cert.max_violation)
-        if not res.success:
-            reasons = ["the NLP did not converge: " + str(getattr(res, "exit_status", "") or "")] + reasons
-        rounds.append({"steps": list(steps), "nlp_success": bool(res.success), "nlp_s": time.perf_counter() - t_nlp,
-                       "model_evals": int(getattr(res, "model_evals", 0) or 0), "reasons": reasons})
-        out.update(success=bool(res.success), objective_nlp=J,
-                   objective_refined=refined_objective(study, report, J), solution=sol, _report=report,
-                   _traj=traj, _nlp_path=path,
-                   final_errors={f"{ph}.{name}": float(err) for ph, name, _, _, err in report.final_errors},
-                   max_violation=float(report.max_relative_violation), reasons=reasons)
-        if not res.success or not reasons:
+        evals += out["model_evals"]
+        devals += out["deriv_evals"]
+        rounds.append({"steps": list(steps), "nlp_success": out["success"], "nlp_s": out["nlp_s"],
+                       "model_evals": out["model_evals"], "reasons": out["reasons"]})
+        if not out["success"] or not out["reasons"]:
             break
-        _log.info("%s: steps %s not certified: %s", label, steps, "; ".join(reasons))
-        guess = sol
+        _log.info("%s: steps %s not certified: %s", label, steps, "; ".join(out["reasons"]))
+        guess = out["solution"]
         steps = grown_steps(study, steps, cert.growth)
     out.update(certified=not out["reasons"], rounds=rounds, model_evals=evals, deriv_evals=devals,
                wall_s=time.perf_counter() - t0)

@@ -143,6 +143,7 @@ class Study:
     nlp: NLPStudy
     certification: CertificationStudy
     outputs: OutputsStudy
+    # what a script sets that a YAML file does not say: "phase_options" (keywords of every Phase)
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
