@@ -138,6 +138,8 @@ def _need(cond: bool, key: str, expected: str, found: Any) -> None:
 
 
 def _check(o: AIDEAOptions) -> None:
+    _need(isinstance(o.n_pop_min, (int, np.integer)) and o.n_pop_min >= 5, "n_pop_min", "an integer >= 5",
+          o.n_pop_min)
     _need(isinstance(o.n_pop, (int, np.integer)) and o.n_pop >= 5, "n_pop",
           "an integer >= 5 (the DE index rotation needs 5 members)", o.n_pop)
     _need(isinstance(o.max_evals, (int, np.integer)) and o.max_evals >= o.n_pop, "max_evals",
@@ -145,8 +147,6 @@ def _check(o: AIDEAOptions) -> None:
     _need(o.max_local_restarts is None or (isinstance(o.max_local_restarts, (int, np.integer))
                                             and o.max_local_restarts >= 0),
           "max_local_restarts", "an integer >= 0 or None (adaptive)", o.max_local_restarts)
-    _need(isinstance(o.n_pop_min, (int, np.integer)) and o.n_pop_min >= 5, "n_pop_min", "an integer >= 5",
-          o.n_pop_min)
     _need(isinstance(o.n_populations, (int, np.integer)) and o.n_populations >= 1, "n_populations",
           "an integer >= 1", o.n_populations)
     _need(o.delta_local is None or 0 < o.delta_local <= 1, "delta_local",
