@@ -2,7 +2,7 @@
 
 `FlowConditions` turns speed and the atmosphere into Mach number and dynamic pressure.
 `Aerodynamics` gives C_L and C_D as smooth functions of angle of attack and Mach
-(physics-models.md section 4), then lift and drag on the reference area.
+(docs/physics.md), then lift and drag on the reference area.
 
 The model is written in body axes, following Jorgensen's normal-force form (a linear
 term plus a crossflow/Newtonian sin^2 term) and then rotated into wind axes:
@@ -40,7 +40,7 @@ from disciplines.common import (FLOAT_ERRORS, NodeComponent, const as _c, declar
 from mdo.errors import InputError
 from mdo.jit import PointKernel, jitable
 
-#: Parameter set B: baseline "winged SSTO" with S_ref = 300 m^2 (recommended, physics-models.md section 4).
+#: Parameter set B: baseline "winged SSTO" with S_ref = 300 m^2 (recommended, docs/physics.md).
 AERO_SET_B = dict(c_h=0.35, c_s=2.6, delta=0.8, k_h=1.0, k_s=-0.8, a_h=0.018, delta_a=0.022, tau_M=2.0, n=2.0)
 #: Parameter set A: least-squares fit to the FESTIP FSS-5 tables (M >= 1.1, alpha 0..40 deg).
 AERO_SET_A = dict(c_h=0.2668, c_s=1.5644, delta=1.27, k_h=1.5443, k_s=-1.4103, a_h=0.0691, delta_a=0.0274,

@@ -1,4 +1,4 @@
-"""3-DOF variable-mass point over a rotating Earth (Vinh form, physics-models.md section 3).
+"""3-DOF variable-mass point over a rotating Earth (Vinh form, docs/physics.md).
 
 States: r, lon (east positive), lat (geocentric, north positive), v (Earth-relative speed),
 gamma (relative flight-path angle, up positive), chi (relative heading from north, clockwise:

@@ -3,7 +3,7 @@
 Everything is vectorised numpy and analytic in its inputs, so the same functions serve the
 OpenMDAO components (including complex step), the batched propagator and the tests.
 SI units throughout; altitudes are geometric, latitudes geocentric. Sources and the derivation
-of every formula: ``reference/physics-models.md`` sections 1, 2 and 7 (shared notes).
+of every formula: docs/physics.md.
 
 Atmosphere, exact form (``us76``), by geometric altitude Z:
 
@@ -97,7 +97,7 @@ _FIT_SCALE = 10000.0              # m, x = (Z - 86 km)/10 km in the fits
 _TAIL_SCALE_HEIGHT = 10000.0      # m, asymptotic density scale height of the tail
 _TAIL_RELAX = 10000.0             # m, length over which the tail slopes relax
 
-# COESA-76 fits of physics-models.md section 1. The constant and linear terms are replaced
+# COESA-76 fits of docs/physics.md. The constant and linear terms are replaced
 # below by the layer model's own value and slope at 86 km (they agree to 1e-6).
 _FIT_LNRHO_HIGH = (-0.1349014, 0.03465789, 0.001054189)
 _FIT_LNP_HIGH = (0.02424227, -0.04043769, 0.03247295, -0.00434302)

@@ -94,7 +94,7 @@ class SpaceplaneODE(om.Group):
         self.set_input_defaults("m", np.full(nn, 2.47e5), units="kg")
 
 
-# The paper's initial state (DESIGN.md section 5) and the heuristic phase-1 controls.
+# The paper's initial state (the paper's Table I) and the heuristic phase-1 controls.
 PAPER_INITIAL_STATE = {"r": WGS84_A + 5000.0, "lon": 0.0, "lat": 0.0, "v": 400.0, "gamma": np.radians(6.0),
                        "chi": np.radians(90.0), "m": 2.47e5}
 PAPER_CONTROLS = {"alpha": np.radians(5.0), "throttle": 1.0, "bank": 0.0}

@@ -1,9 +1,9 @@
 """Propulsion: the LOX/LH2 rocket of the paper (eq. 7) and the air-breathing engine surrogate.
 
 `Rocket`: T = tau (F_vac - p A_e), mdot = tau F_vac / (g0 Isp). F_vac, Isp and A_e are static
-(shape (1,)) design parameters, defaulting to 4 MN, 450 s and 7 m^2 (physics-models.md section 5).
+(shape (1,)) design parameters, defaulting to 4 MN, 450 s and 7 m^2 (docs/physics.md).
 
-`AirbreathingEngine`: the smooth SABRE-like surrogate of physics-models.md section 5,
+`AirbreathingEngine`: the smooth SABRE-like surrogate of docs/physics.md,
 
     Isp(h, M, tau) = Isp_pk exp(-((M - M_pk)/w_M)^2) f_cap(rho V) (1 + k_tau (1 - tau))
     f_cap = x / (1 + x^n)^(1/n),  x = rho V / (rho V)_ref,  V = M a
@@ -62,7 +62,7 @@ from mdo.fmu import FMUComponent
 from mdo.fmu_build import engine_fmu_path
 from mdo.jit import PointKernel, jitable
 
-#: SABRE-like calibrated surrogate (physics-models.md section 5); the agreed interface default.
+#: SABRE-like calibrated surrogate (docs/physics.md); the agreed interface default.
 AB_SABRE = dict(isp_pk=4000.0, mach_pk=4.0, w_mach=5.0, rhov_ref=40.0, n=2.0, k_tau=0.2, mdot_max=50.0)
 #: Baseline ramjet/RBCC-like surrogate of the same section.
 AB_BASELINE = dict(isp_pk=3500.0, mach_pk=3.0, w_mach=4.0, rhov_ref=60.0, n=2.0, k_tau=0.2, mdot_max=50.0)

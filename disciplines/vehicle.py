@@ -5,7 +5,7 @@
 
 A first-order, linear sizing law: enough for the optimiser to trade wing area, rocket size and
 air-breathing engine size against propellant, not a structural analysis. The coefficients come
-from public magnitudes (physics-models.md section 6):
+from public magnitudes (docs/physics.md):
 
 - rocket engine, TW_rocket = 60 (vacuum thrust over installed engine weight). RS-25: 2279 kN
   vacuum for 3.18 t, i.e. T/W about 73 for the bare engine; 60 leaves ~20 % for thrust structure,

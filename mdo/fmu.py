@@ -20,7 +20,7 @@ requires: set, doStep, get; each call advances the FMU's time by
 The hot path calls the FMU library's set/get functions directly, without
 ctypes argument conversion, with argument objects made once that alias
 preallocated numpy buffers: fmpy's Python wrappers build lists per call and
-cost several times more (see fmi-notes section 3). fmpy is used for metadata,
+cost several times more (see docs/fmu-interface.md). fmpy is used for metadata,
 extraction and the life cycle. FMI 3 array FMUs without unit conversion or
 parameter inputs (the engine surrogate) take a generated fast compute
 (`FMUComponent._make_fast_compute`).

@@ -1,4 +1,4 @@
-"""Numpy oracle of the air-breathing engine surrogate (physics-models section 5).
+"""Numpy oracle of the air-breathing engine surrogate (docs/physics.md).
 
 This is the numpy implementation that `disciplines.propulsion.AirbreathingEngine` had
 before it became the FMU: the FMU tests compare the C code against it. Its physics stays

@@ -1,4 +1,4 @@
-"""Aerodynamics and flow conditions: the section-4 table of physics-models.md, partials, bad input."""
+"""Aerodynamics and flow conditions: the aerodynamics table of docs/physics.md, partials, bad input."""
 from __future__ import annotations
 
 import numpy as np
@@ -13,7 +13,7 @@ from mdo.errors import InputError
 RTOL_PARTIALS = 1e-6
 
 
-# physics-models.md section 4, "What each set gives" (values as printed there).
+# docs/physics.md, "What each set gives" (values as printed there).
 # M: (A: C_D0, C_La, (L/D)max, alpha_opt[deg]), (B: C_D0, C_La, (L/D)max, alpha_opt[deg]),
 #    (B at 10 deg: C_L, C_D), (B at 40 deg: C_L, C_D)
 TABLE = {
@@ -115,7 +115,7 @@ def test_aerodynamics_partials(preset):
 
 
 def test_flow_conditions_values_and_partials():
-    # physics-models.md section 1 and 4: at 5 km, a = 320.5 m/s, rho = 0.73643 -> M = 1.248 at 400 m/s,
+    # docs/physics.md: at 5 km, a = 320.5 m/s, rho = 0.73643 -> M = 1.248 at 400 m/s,
     # and q = 58.9 kPa.
     prob = run_component(FlowConditions(num_nodes=1), dict(v=400.0, a=320.5, rho=0.73643))
     assert prob.get_val("mach")[0] == pytest.approx(1.248, abs=5e-4)

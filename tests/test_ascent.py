@@ -158,7 +158,7 @@ def _assert_accepted(res):
     assert worst_state < 1e-3
     # the path constraints (phase-1 altitude, speed) and the final mass bound as well
     assert rep.max_relative_violation < 1e-3
-    # physics-models.md section 6: with v <= 1000 m/s in phase 1, m_p is 196-198 t with credible models
+    # docs/physics.md: with v <= 1000 m/s in phase 1, m_p is 196-198 t with credible models
     assert 185e3 < res["m_p_refined"] < 205e3
 
 

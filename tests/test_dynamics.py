@@ -16,7 +16,7 @@ from disciplines.dynamics import EquationsOfMotion
 from helpers import partials_error, run_component
 
 RTOL_PARTIALS = 1e-6
-# Constants typed in from physics-models.md section 2 (not imported, to keep the oracle independent).
+# Constants typed in from docs/physics.md (not imported, to keep the oracle independent).
 MU = 3.986004418e14
 A_EQ = 6378137.0
 J_N = {2: 1.08262668e-3, 3: -2.53265649e-6, 4: -1.61962159e-6}

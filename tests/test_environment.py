@@ -46,7 +46,7 @@ US76_LAYER_BASES = [
     (71000.0, 214.650, 3.95639, 6.42105e-5),
 ]
 
-# COESA-76 above 86 km (physics-models.md section 1, values of pyatmos coesa76).
+# COESA-76 above 86 km (docs/physics.md, values of pyatmos coesa76).
 # Columns: Z [m], rho [kg/m**3], p [Pa].
 COESA_HIGH = [
     (90000.0, 3.416e-6, 0.1836),
@@ -220,7 +220,7 @@ def test_smooth_error_within_documented_bounds():
     err = env.smooth_atmosphere_error(-1000.0, 125000.0, 5.0)
     for name, bound in SMOOTH_ERROR.items():
         assert err[name] < bound, (name, err[name])
-    # Near the physics-models figures (0.24 % rho, 0.012 % p, 0.12 % a), not trivially zero.
+    # Near the docs/physics.md figures (0.24 % rho, 0.012 % p, 0.12 % a), not trivially zero.
     assert err["rho"] > 0.001 and err["p"] > 5e-5 and err["a"] > 5e-4
 
 
@@ -292,7 +292,7 @@ def _dlnrho(fn, z):
 def test_exact_has_documented_slope_jump_at_11km():
     zb = BREAKS_Z[0]
     left, right = _dlnrho(env.us76_with_derivatives, [zb - 1e-3, zb + 1e-3]) * 1e3
-    # physics-models.md section 1: -0.128 -> -0.158 1/km (per km of geopotential altitude;
+    # docs/physics.md: -0.128 -> -0.158 1/km (per km of geopotential altitude;
     # dH/dZ = 0.9965 there).
     assert left == pytest.approx(-0.128 * 0.9965, rel=3e-3)
     assert right == pytest.approx(-0.158 * 0.9965, rel=3e-3)
@@ -359,7 +359,7 @@ def test_gravity_is_gradient_of_potential():
 
 
 def test_gravity_equator_values():
-    # physics-models.md section 2.
+    # docs/physics.md.
     g_r, g_phi = env.gravity(env.WGS84_A + np.array([5e3, 100e3]), 0.0)
     assert g_r[0] == pytest.approx(-9.7988, abs=5e-5)
     assert g_r[1] == pytest.approx(-9.5131, abs=5e-5)
@@ -367,7 +367,7 @@ def test_gravity_equator_values():
 
 
 def test_circular_speed_at_100km():
-    # physics-models.md section 7: WGS-84 + J2-J4, relative speed of a prograde circular orbit.
+    # docs/physics.md: WGS-84 + J2-J4, relative speed of a prograde circular orbit.
     r = env.WGS84_A + 100e3
     g_r, _ = env.gravity(r, 0.0)
     v_rel = np.sqrt(r * abs(g_r)) - env.OMEGA_EARTH * r

@@ -55,7 +55,7 @@ def test_promoted_interface(mode):
 
 @pytest.mark.parametrize("mode", ["airbreathing", "rocket"])
 def test_paper_initial_state(mode):
-    """Numbers of physics-models.md: M0 = 1.248 (section 1), q = 58.9 kPa and qS = 17.7 MN (section 4),
+    """Numbers of docs/physics.md: M0 = 1.248 (section 1), q = 58.9 kPa and qS = 17.7 MN (section 4),
     air-breather T = 1.44 MN (section 5), rocket T(5 km) = 3.62 MN and mdot 906.4 kg/s (section 5),
     g_r = -9.7988 m/s^2 at 5 km equatorial (section 2)."""
     res = ode_module.evaluate_initial_state(mode)

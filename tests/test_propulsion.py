@@ -1,4 +1,4 @@
-"""Rocket (eq. 7) and the air-breathing surrogate: reference numbers of physics-models.md section 5, partials."""
+"""Rocket (eq. 7) and the air-breathing surrogate: reference numbers of docs/physics.md, partials."""
 from __future__ import annotations
 
 import numpy as np
@@ -17,7 +17,7 @@ RTOL_PARTIALS = 1e-6
 # ---------------------------------------------------------------------------------------------- rocket
 
 def test_rocket_reference_numbers():
-    """physics-models.md section 5 with F_vac 4 MN, Isp 450 s, A_e 7 m^2: mdot_max 906.4 kg/s,
+    """docs/physics.md with F_vac 4 MN, Isp 450 s, A_e 7 m^2: mdot_max 906.4 kg/s,
     T_SL 3.29 MN (Isp_SL 370 s), T(5 km) 3.62 MN. Pressures: US76 sea level and 5 km (section 1)."""
     prob = run_component(Rocket(num_nodes=3), dict(throttle=[1.0, 1.0, 0.5], p=[101325.0, 54048.0, 0.0]))
     thrust = prob.get_val("thrust", units="MN")
@@ -62,7 +62,7 @@ def test_rocket_out_of_range_finite():
 
 # ---------------------------------------------------------------------------------------- air-breather
 
-# physics-models.md section 5: (h [km], v [m/s]) -> Mach, baseline Isp [s] / T [MN], SABRE-like Isp / T.
+# docs/physics.md: (h [km], v [m/s]) -> Mach, baseline Isp [s] / T [MN], SABRE-like Isp / T.
 AB_TABLE = [
     (5.0, 400.0, 1.25, 2831, 1.39, 2928, 1.44),
     (10.0, 600.0, 2.0, 3197, 1.57, 3367, 1.65),

@@ -24,7 +24,7 @@ def run_vehicle(values: dict | None = None, **options) -> om.Problem:
 
 def test_defaults_give_the_paper_mass_class():
     """S_ref 300 m^2, F_vac 4 MN, 50 kg/s air-breather: dry mass ~50 t; the paper's final mass
-    247 t - 189 t = 58 t (physics-models.md section 6) leaves a payload of several tonnes."""
+    247 t - 189 t = 58 t (docs/physics.md) leaves a payload of several tonnes."""
     prob = run_vehicle({"m_final": 247e3 - 189e3})
     m_dry = prob.get_val("m_dry", units="t")[0]
     payload = prob.get_val("payload", units="t")[0]
