@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.stamp-install
-EXTRAS ?= test,mpi
+EXTRAS ?= test,mpi,ipopt
 PYTEST_ARGS ?=
 
 .PHONY: all setup fmus run test test-all bench clean

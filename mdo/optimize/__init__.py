@@ -5,7 +5,7 @@ from mdo.optimize.options import PRESETS, AIDEAOptions
 from mdo.optimize.penalty import PenaltyLayout
 
 __all__ = ["aidea", "AIDEAResult", "Archive", "AIDEAOptions", "PRESETS", "Cluster", "mean_shift",
-           "rank_clusters", "PenaltyLayout", "AIDEADriver", "BatchEvaluator"]
+           "rank_clusters", "PenaltyLayout", "AIDEADriver", "BatchEvaluator", "IpoptDriver"]
 
 
 def __getattr__(name):
@@ -14,4 +14,8 @@ def __getattr__(name):
         from mdo.optimize import driver
 
         return getattr(driver, name)
+    if name == "IpoptDriver":  # needs the optional 'ipopt' extra when instantiated
+        from mdo.optimize.ipopt import IpoptDriver
+
+        return IpoptDriver
     raise AttributeError(name)
