@@ -73,6 +73,16 @@ def _add_study_commands(sub: argparse._SubParsersAction) -> None:
     t = sub.add_parser("report", help="print the tables of a results directory")
     t.add_argument("results")
     t.set_defaults(func=_report)
+    tr = sub.add_parser("trade", help="run a trade study: the study re-optimised at every point of its trade "
+                                      "section")
+    tr.add_argument("study", help="the study's YAML file (with a trade: section)")
+    tr.add_argument("--workers", type=_positive, default=1, help="local processes solving points side by side")
+    tr.add_argument("--executor", default="local", choices=("local", "mpi"),
+                    help="local processes, or the ranks of an MPI job: mpiexec -n N python -m mpi4py.futures "
+                         "-m mdo.cli trade STUDY --executor mpi")
+    tr.add_argument("--out", help="results directory (default: the study's outputs.dir)")
+    tr.add_argument("--resume", action="store_true", help="keep the finished points of --out and solve the rest")
+    tr.set_defaults(func=_trade)
 
 
 def _positive(text: str) -> int:
@@ -104,6 +114,17 @@ def _run(args: argparse.Namespace) -> int:
     plot_results(out)
     print(table_md(summary))
     print(f"results in {out}")
+    return 130 if summary.get("interrupted") else 0
+
+
+def _trade(args: argparse.Namespace) -> int:
+    from mdo.study import load
+    from mdo.study.trade import run_trade, table_md
+
+    study = load(args.study)
+    summary = run_trade(study, workers=args.workers, executor=args.executor, out=args.out, resume=args.resume)
+    print(table_md(summary))
+    print(f"results in {args.out or study.outputs.dir}")
     return 130 if summary.get("interrupted") else 0
 
 

@@ -1,4 +1,5 @@
-"""One executor interface for evaluating many candidates: serial, local processes, MPI.
+"""One executor interface for evaluating many candidates: serial, local processes, MPI; and `run_tasks`, the
+one for whole tasks (runs of a study, trade points) on the same three.
 
 `map_batch(fn, X)` splits the rows of X into one contiguous chunk per worker,
 calls `fn(chunk)` (which returns one row of results per row of the chunk) and
@@ -90,12 +91,35 @@ class MPIExecutor:
         return np.concatenate([r for _, r in rows]) if rows else np.empty(0)
 
 
-def run_tasks(fn: Callable, tasks: list, workers: int = 1, on_result: Callable | None = None) -> list:
-    """fn(task) for every task, serially (workers == 1) or on `workers` local processes; on_result(task,
-    result) is called in this process as each one finishes (so finished work can be saved at once).
+EXECUTORS = ("serial", "local", "mpi")
+MPI_INSTALL = "pip install spaceplane-mdo[mpi]"
 
-    A task whose fn raises gives that exception as its result; a task whose worker process dies gives a
-    `WorkerDied` and the pool is replaced for the tasks still to run: one bad task never ends the others.
+
+def mpi_pool_executor(max_workers: int | None = None):
+    """An mpi4py.futures.MPIPoolExecutor; InputError saying how to install the `mpi` extra without mpi4py.
+
+    Under `mpiexec -n N python -m mpi4py.futures -m mdo.cli ...` the pool is the N - 1 ranks other than the
+    one running the command; otherwise mpi4py spawns `max_workers` processes (MPI_Comm_spawn)."""
+    try:
+        from mpi4py.futures import MPIPoolExecutor
+    except ImportError as err:
+        from mdo.errors import InputError
+
+        raise InputError(f"the MPI executor needs mpi4py and an MPI library, which do not import here ({err}); "
+                         f"install the extra: {MPI_INSTALL}", key="--executor") from None
+    return MPIPoolExecutor(max_workers=max_workers)
+
+
+def run_tasks(fn: Callable, tasks: list, workers: int = 1, on_result: Callable | None = None,
+              executor: str = "local") -> list:
+    """fn(task) for every task, serially (executor "serial", or "local" with workers == 1), on `workers` local
+    processes ("local"), or on the ranks of an MPI pool ("mpi", mpi4py.futures: the pool's size is the MPI
+    job's, `workers` caps it only when mpi4py spawns the workers itself); on_result(task, result) is called in
+    this process as each one finishes (so finished work can be saved at once).
+
+    A task whose fn raises gives that exception as its result; a task whose local worker process dies gives a
+    `WorkerDied` and the pool is replaced for the tasks still to run: one bad task never ends the others (an
+    MPI rank that dies ends the MPI job: MPI's rule; finished results are saved, a resume continues).
     Results come back in the order of `tasks` whatever the order they finished in.
     """
     results: list = [None] * len(tasks)
@@ -105,7 +129,13 @@ def run_tasks(fn: Callable, tasks: list, workers: int = 1, on_result: Callable |
         if on_result is not None:
             on_result(tasks[i], r)
 
-    if workers <= 1:
+    if executor not in EXECUTORS:
+        raise ValueError(f"executor must be one of {EXECUTORS}, found {executor!r}")
+    if executor == "mpi":
+        if tasks:
+            _run_mpi(fn, tasks, workers, done)
+        return results
+    if workers <= 1 or executor == "serial":
         for i, t in enumerate(tasks):
             try:
                 r = fn(t)
@@ -158,6 +188,25 @@ def run_tasks(fn: Callable, tasks: list, workers: int = 1, on_result: Callable |
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
     return results
+
+
+def _run_mpi(fn, tasks, workers, done) -> None:
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    pool = mpi_pool_executor(workers if workers > 1 else None)
+    try:
+        futs = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
+        todo = set(futs)
+        while todo:
+            finished, todo = wait(todo, return_when=FIRST_COMPLETED)
+            for f in finished:
+                try:
+                    r = f.result()
+                except Exception as err:  # recorded as the task's failure
+                    r = err
+                done(futs[f], r)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 class WorkerDied(RuntimeError):

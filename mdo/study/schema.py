@@ -43,6 +43,11 @@ def load(path: str | os.PathLike) -> Study:
     return _study(root, path)
 
 
+def from_data(path: str, data: dict, lines: dict) -> Study:
+    """A Study from YAML data already read (`lines`: where each key was written), e.g. one trade point's."""
+    return _study(Section(Context(path, lines), data, (), "a mapping of study sections"), path)
+
+
 def _study(root: Section, path: str) -> Study:
     ctx = root.ctx
     name = root.take("study", text())
@@ -78,13 +83,19 @@ def _study(root: Section, path: str) -> Study:
     nlp = _nlp(root.sub("nlp"))
     cert = _certification(root.sub("certification"), phases, metas)
     outputs = _outputs(root.sub("outputs"), name, phases, metas)
+    trade = root.sub("trade") if root.has("trade") else None  # read once the rest is (mdo.study.trade_schema)
     root.done()
     # the digest of what the study says, base studies included, not of one file's bytes
     digest = hashlib.sha256(json.dumps(root.data, sort_keys=True, default=str).encode()).hexdigest()
-    return Study(file=path, name=name, description=description, digest=digest, raw=root.data,
-                 parameters=parameters, initial=initial, phases=phases, links=links, bounds_as_constraints=bac,
-                 objective=objective, heuristic=heuristic, aidea=aidea, random=random, nlp=nlp,
-                 certification=cert, outputs=outputs)
+    study = Study(file=path, name=name, description=description, digest=digest, raw=root.data,
+                  parameters=parameters, initial=initial, phases=phases, links=links, bounds_as_constraints=bac,
+                  objective=objective, heuristic=heuristic, aidea=aidea, random=random, nlp=nlp,
+                  certification=cert, outputs=outputs)
+    if trade is not None:
+        from mdo.study.trade_schema import read_trade
+
+        study.trade = read_trade(trade, study)
+    return study
 
 
 # --- the ODE ------------------------------------------------------------------------------------------

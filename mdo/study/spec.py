@@ -145,6 +145,7 @@ class Study:
     outputs: OutputsStudy
     # what a script sets that a YAML file does not say: "phase_options" (keywords of every Phase)
     extra: dict[str, Any] = field(default_factory=dict)
+    trade: Any = None  # the `trade:` section (mdo.study.trade_schema.TradeStudy), or None
 
     @property
     def strategies(self) -> list[str]:
