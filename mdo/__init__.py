@@ -38,3 +38,9 @@ def _limit_blas_threads() -> None:
 
 
 _limit_blas_threads()
+
+# Under mpi4py.futures (`mpiexec -n N python -m mpi4py.futures -m mdo.cli trade ...`) every rank solves whole
+# problems of its own (trade points, runs of a study): OpenMDAO must not spread one problem over the MPI job
+# (which needs PETSc). It reads this once, when it is first imported, which is after this package.
+if "mpi4py.futures" in __import__("sys").modules:
+    os.environ.setdefault("OPENMDAO_USE_MPI", "0")
