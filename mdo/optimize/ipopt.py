@@ -114,8 +114,10 @@ class IpoptDriver(Driver):
         self._reset_cache()
 
     def _declare_options(self):
-        self.options.declare("tol", default=1e-8, lower=0.0,
-                             desc="IPOPT's relative convergence tolerance (option 'tol')")
+        # 1e-6, not IPOPT's 1e-8: derivatives by finite differences (the transcription's default) leave
+        # ~1e-7 of noise in the dual infeasibility, and IPOPT then wanders at 1e-8 until max_iter
+        self.options.declare("tol", default=1e-6, lower=0.0,
+                             desc="IPOPT's relative convergence tolerance (option 'tol') on the driver-scaled NLP")
         self.options.declare("max_iter", default=3000, lower=0, types=int,
                              desc="largest number of IPOPT iterations")
         self.options.declare("print_level", default=0, lower=0, upper=12, types=int,
