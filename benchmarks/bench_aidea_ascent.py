@@ -33,10 +33,14 @@ def _raw_batch20_rate() -> float:
 def _aidea_run(evals: int, preset: str, seed: int, profile: bool) -> dict:
     from disciplines import ascent as A
     from mdo.optimize.driver import AIDEADriver
+    from mdo.transcription.guess import set_guess
+    from mdo.transcription.heuristic import heuristic_guess
 
     prob, traj = A.build_problem("single", driver=False)
     prob.driver = AIDEADriver(preset=preset, max_evals=evals, seed=seed, progress=False)
     prob.setup()
+    # the paper's initial state (Table I) and, as the model's design point, the heuristic's
+    set_guess(prob, traj, heuristic_guess(traj, A.heuristic_laws(), A.INITIAL).guess)
     prob.final_setup()
     inside = {"s": 0.0, "calls": 0, "rows": 0, "finite": 0}
     original = traj.evaluate_design_batch
