@@ -177,7 +177,7 @@ def _convergence_figure(plt, d, summary, fmt):
         h = r["strategy_info"].get("history") or {}
         best = np.array([np.nan if b is None else b for b in h.get("best", [])], dtype=float)
         if best.size:
-            ax.plot(h["nfev"], best, lw=1, label=r["run"])
+            ax.plot(h["nfev"], best, lw=1, drawstyle="steps-post", label=r["run"])
     ax.set_yscale("symlog", linthresh=1.0)
     ax.set_xlabel("model evaluations")
     ax.set_ylabel("best penalised fitness (driver units)")
