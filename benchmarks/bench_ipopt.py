@@ -5,9 +5,12 @@ run, from the same heuristic first guess, with total colouring: `ascent.solve` c
 the answer. Prints, per driver: converged or not (and IPOPT's or SLSQP's status), NLP iterations, model and
 derivative evaluations, failed trial points, wall time (heuristic start + NLP) and m_p (NLP and refined).
 IPOPT runs with the driver's defaults first; if that does not converge, with the settings given by
-`--retry` (default: adaptive barrier update) as a second, reported try. The last line is one JSON object.
+RETRY (adaptive barrier update, no bound relaxation) as a second, reported try; `--variant` adds IPOPT runs
+with other settings. Times vary with the machine's load: the evaluation counts do not. The last line is one
+JSON object.
 
     python benchmarks/bench_ipopt.py [--tol 1e-6] [--max-iter 500] [--print-level 0] [--no-retry]
+                                     [--variant mu_strategy=adaptive,nlp_scaling_method=none ...]
 """
 from __future__ import annotations
 
@@ -24,6 +27,19 @@ sys.path.insert(0, ROOT)
 
 #: the second try's IPOPT settings, when the first does not converge
 RETRY = {"mu_strategy": "adaptive", "bound_relax_factor": 0.0}
+
+
+def _settings(spec: str) -> dict:
+    out = {}
+    for item in filter(None, spec.split(",")):
+        key, _, val = item.partition("=")
+        val = val.strip()
+        try:  # IPOPT's option types: a number written with '.' or 'e' is a float, digits an integer
+            val = float(val) if any(c in val.lower() for c in ".e") else int(val)
+        except ValueError:
+            pass
+        out[key.strip()] = val
+    return out
 
 
 def _run(driver_factory):
@@ -44,7 +60,7 @@ def _run(driver_factory):
         nit, failed = (int(sr.nit) if sr is not None else -1), d.failed_evaluations
     out = {"converged": bool(r["success"]), "status": str(d.result.exit_status), "nlp_iterations": int(nit),
            "model_evals": int(r["model_evals"]), "deriv_evals": int(r["deriv_evals"]), "failed_trials": int(failed),
-           "wall_s": float(r["wall_s"]), "m_p_nlp_kg": float(r["m_p_nlp"]), "m_p_refined_kg": float(r["m_p_refined"])}
+           "wall_s": float(r["wall_s"]), "model_s": float(d.result.model_time), "deriv_s": float(d.result.deriv_time), "m_p_nlp_kg": float(r["m_p_nlp"]), "m_p_refined_kg": float(r["m_p_refined"])}
     prob.cleanup()
     return out
 
@@ -55,6 +71,8 @@ def main(argv=None) -> int:
     ap.add_argument("--max-iter", type=int, default=500)
     ap.add_argument("--print-level", type=int, default=0)
     ap.add_argument("--no-retry", action="store_true", help="no second IPOPT try when the first fails")
+    ap.add_argument("--variant", action="append", default=[],
+                    help="an extra IPOPT run with these IPOPT options, KEY=VALUE[,KEY=VALUE...]")
     args = ap.parse_args(argv)
     warnings.filterwarnings("ignore")
     logging.basicConfig(level=logging.WARNING)
@@ -74,23 +92,26 @@ def main(argv=None) -> int:
         rows.append(("IPOPT", _run(ipopt())))
         if not rows[-1][1]["converged"] and not args.no_retry:
             rows.append(("IPOPT " + ",".join(f"{k}={v}" for k, v in RETRY.items()), _run(ipopt(RETRY))))
+        for k, spec in enumerate(args.variant):
+            rows.append((f"IPOPT {spec}", _run(ipopt(_settings(spec)))))
 
     print("the ascent, multiple shooting on 2+4 segments, from the heuristic start (total colouring on both)")
     print(f"{'driver':44s} {'conv.':>5s} {'iter':>5s} {'model':>6s} {'deriv':>6s} {'failed':>6s} {'wall s':>7s} "
-          f"{'m_p NLP kg':>11s} {'m_p ref. kg':>11s}")
+          f"{'model s':>7s} {'deriv s':>7s} {'m_p NLP kg':>11s} {'m_p ref. kg':>11s}")
     for name, r in rows:
         print(f"{name:44s} {'yes' if r['converged'] else 'NO':>5s} {r['nlp_iterations']:5d} {r['model_evals']:6d} "
-              f"{r['deriv_evals']:6d} {r['failed_trials']:6d} {r['wall_s']:7.1f} {r['m_p_nlp_kg']:11.1f} "
-              f"{r['m_p_refined_kg']:11.1f}")
+              f"{r['deriv_evals']:6d} {r['failed_trials']:6d} {r['wall_s']:7.1f} {r['model_s']:7.1f} "
+              f"{r['deriv_s']:7.1f} {r['m_p_nlp_kg']:11.1f} {r['m_p_refined_kg']:11.1f}")
     for name, r in rows:
         if not r["converged"]:
             print(f"{name} did NOT converge: {r['status']}")
     figures = {}
-    for name, r in rows:
-        key = name.split()[0].lower() + ("_retry" if " " in name else "")
+    for k, (name, r) in enumerate(rows):
+        key = name.split()[0].lower() + (f"_try{k}" if " " in name else "")
         figures.update({f"{key}_converged": r["converged"], f"{key}_nlp_iterations": r["nlp_iterations"],
                         f"{key}_model_evals": r["model_evals"], f"{key}_deriv_evals": r["deriv_evals"],
                         f"{key}_failed_trials": r["failed_trials"], f"{key}_wall_s": round(r["wall_s"], 2),
+                        f"{key}_model_s": round(r["model_s"], 2), f"{key}_deriv_s": round(r["deriv_s"], 2),
                         f"{key}_m_p_nlp_kg": round(r["m_p_nlp_kg"], 1),
                         f"{key}_m_p_refined_kg": round(r["m_p_refined_kg"], 1)})
     s, i = dict(rows)["SLSQP"], dict(rows)["IPOPT"]

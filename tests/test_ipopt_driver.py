@@ -281,6 +281,7 @@ def test_failure_at_the_start_is_reported_not_raised():
 def test_opt_settings_reach_ipopt():
     d = IpoptDriver(tol=1e-10)
     d.opt_settings["max_iter"] = 3
+    d.opt_settings["bound_relax_factor"] = 0  # an integer for a real option is taken as the real
     p = hs71(d)
     p.run_driver()
     assert not p.driver.result.success
@@ -294,6 +295,10 @@ def test_bad_settings_raise_input_errors():
     p = hs71(d)
     with pytest.raises(InputError, match="opt_settings"):
         p.run_driver()
+    d = IpoptDriver()
+    d.opt_settings["no_such_option"] = 1
+    with pytest.raises(InputError, match="opt_settings.no_such_option"):
+        hs71(d).run_driver()
     with pytest.raises(InputError, match="hessian_approximation"):
         hs71(IpoptDriver(hessian_approximation="exact")).final_setup()
 

@@ -60,6 +60,24 @@ def _finite_bound(b, size, sign):
     return out
 
 
+def _add_option(nlp, key, val):
+    """One IPOPT option; an integer given for a real-valued option is taken as that real."""
+    try:
+        nlp.add_option(key, val)
+        return
+    except TypeError:
+        if not isinstance(val, int) or isinstance(val, bool):
+            nlp.close()
+            raise InputError(f"IPOPT rejected the option {key} = {val!r}: not an IPOPT option, or not a value "
+                             f"of its type", key=f"opt_settings.{key}") from None
+    try:
+        nlp.add_option(key, float(val))
+    except TypeError:
+        nlp.close()
+        raise InputError(f"IPOPT rejected the option {key} = {val!r}: not an IPOPT option, or not a value "
+                         f"of its type", key=f"opt_settings.{key}") from None
+
+
 class _Layout:
     """Where each design variable and each constraint sits in IPOPT's x and g vectors."""
 
@@ -184,7 +202,7 @@ class IpoptDriver(Driver):
         nlp = _cyipopt().Problem(n=int(self._layout.n), m=int(self._layout.m), problem_obj=_Callbacks(self),
                                lb=self._lb, ub=self._ub, cl=self._cl, cu=self._cu)
         for key, val in self._ipopt_options().items():
-            nlp.add_option(key, val)
+            _add_option(nlp, key, val)
         try:
             x, info = nlp.solve(x0)
         finally:
