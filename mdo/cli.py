@@ -9,7 +9,6 @@ import argparse
 import logging
 import os
 import sys
-import warnings
 
 
 from mdo.errors import InputError
@@ -202,13 +201,10 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(levelname)s %(name)s: %(message)s")
     if not args.verbose and args.command != "fmu":
-        # OpenMDAO's deprecation and set-up notices (relevance, constraints a design point does not move)
-        # are about its own internals and for model authors, not for a study's user; `mdo -v` shows them.
-        # OpenMDAO installs its own filters when it is imported, so these go in after that.
-        from openmdao.utils.om_warnings import OpenMDAOWarning
+        from mdo.quiet import quiet_framework_warnings
 
-        warnings.filterwarnings("ignore", category=DeprecationWarning)
-        warnings.filterwarnings("ignore", category=OpenMDAOWarning)
+        quiet_framework_warnings()
+        os.environ["MDO_QUIET"] = "1"  # for the worker processes of a study run
     try:
         return int(args.func(args) or 0)
     except InputError as exc:

@@ -75,6 +75,10 @@ def execute(task: RunTask) -> dict:
 
     if not logging.getLogger().handlers:  # a spawned worker: say what happens, but not every detail
         logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+        if os.environ.get("MDO_QUIET") == "1":
+            from mdo.quiet import quiet_framework_warnings
+
+            quiet_framework_warnings()
     study = _study(task.study_file)
     res = R.ResultsDir(task.out)
     t0 = time.perf_counter()
