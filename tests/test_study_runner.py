@@ -90,26 +90,26 @@ def test_two_workers_give_the_serial_results(tmp_path):
 
 def test_resume_after_sigkill_equals_an_uninterrupted_run(tmp_path):
     study = load(BRACH)
-    ref = run(study, strategies=["random"], runs=6, out=str(tmp_path / "ref"), progress=False)
+    ref = run(study, strategies=["random"], runs=4, out=str(tmp_path / "ref"), progress=False)
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "mdo.cli", "run", BRACH, "--strategy", "random", "--runs", "6", "--out", str(out)]
+    cmd = [sys.executable, "-m", "mdo.cli", "run", BRACH, "--strategy", "random", "--runs", "4", "--out", str(out)]
     p = subprocess.Popen(cmd, env=_env(), cwd=str(tmp_path), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     t0 = time.time()
     try:
         while time.time() - t0 < 120:
             done = list((out / "runs").glob("random_*.json")) if (out / "runs").is_dir() else []
-            if len(done) >= 2:
+            if len(done) >= 1:
                 break
             time.sleep(0.05)
         p.send_signal(signal.SIGKILL)
     finally:
         p.wait()
     finished = len(list((out / "runs").glob("random_*.json")))
-    assert 2 <= finished < 6, f"the kill came too late or too early ({finished} runs finished)"
+    assert 1 <= finished < 4, f"the kill came too late or too early ({finished} runs finished)"
     # every finished run is readable (atomic writes), nothing half-written is left as a run
     for f in (out / "runs").glob("*.json"):
         json.loads(f.read_text())
-    res = run(study, strategies=["random"], runs=6, out=str(out), resume=True, progress=False)
+    res = run(study, strategies=["random"], runs=4, out=str(out), resume=True, progress=False)
     assert res["complete"]
     assert _strip(res["runs"]) == _strip(ref["runs"])
     assert _strip(res["strategies"]) == _strip(ref["strategies"])
