@@ -258,6 +258,24 @@ def test_backs_off_from_failed_trial_points():
     assert p.get_val("y")[0] == pytest.approx(-1.25, abs=1e-6)
 
 
+def test_backs_off_from_non_finite_values():
+    """A model that returns NaN outside its domain (instead of raising) is backed off from too."""
+    class NaNBowl(Bowl):
+        def compute(self, inputs, outputs):
+            try:
+                super().compute(inputs, outputs)
+            except om.AnalysisError:
+                outputs["f"] = np.nan
+                outputs["g"] = inputs["x"][0] + inputs["y"][0]
+
+    p = bowl_problem(IpoptDriver(tol=1e-9), comp=NaNBowl)
+    p.run_driver()
+    assert p.driver.result.success, p.driver.result.exit_status
+    assert p.driver.failed_evaluations == sum(x > 3.5 for x in p.model.bowl.trials) >= 1
+    assert p.get_val("x")[0] == pytest.approx(2.75, abs=1e-6)
+    assert p.get_val("y")[0] == pytest.approx(-1.25, abs=1e-6)
+
+
 def test_other_exceptions_propagate():
     class Broken(Bowl):
         def compute(self, inputs, outputs):

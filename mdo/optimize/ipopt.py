@@ -12,16 +12,16 @@ models). It hands IPOPT
 - no Hessian: IPOPT's limited-memory quasi-Newton update (`hessian_approximation`
   `limited-memory`) approximates it.
 
-Failed trial points. When the model raises `AnalysisError` at a point, the objective or constraint
-callback reports an evaluation error to IPOPT (cyipopt's `CyIpoptEvaluationError`); IPOPT then cuts
-its line-search step and tries a shorter one, the same back-off `BackoffScipyDriver` gives SLSQP.
-One bad trial point never ends the solve; `failed_evaluations` counts them. IPOPT asks for
-derivatives only at points whose values it accepted; if the model cannot be differentiated there
-either, IPOPT stops with an invalid-number status (reported, not raised). Any other exception is a
-bug and propagates.
+Failed trial points. When the model raises `AnalysisError` at a point (or its objective or
+constraints are not finite there), the objective or constraint callback reports an evaluation error
+to IPOPT (cyipopt's `CyIpoptEvaluationError`); IPOPT then cuts its line-search step and tries a
+shorter one, the same back-off `BackoffScipyDriver` gives SLSQP. One bad trial point never ends the
+solve; `failed_evaluations` counts them. IPOPT asks for derivatives only at points whose values it
+accepted; if the derivatives fail or are not finite there, IPOPT stops with an invalid-number
+status (reported, not raised). Any other exception is a bug and propagates.
 
-IPOPT calls objective, constraints, gradient and Jacobian separately with the same x; the model is
-run once per distinct x and the total Jacobian computed once per accepted x.
+IPOPT calls objective, constraints, gradient and Jacobian separately with the same x; consecutive
+calls at one x share one model run and one total Jacobian.
 """
 from __future__ import annotations
 
@@ -357,7 +357,8 @@ class IpoptDriver(Driver):
         self._g_cur = g
 
     def _evaluate(self, x):
-        """Run the model at x (driver-scaled), recording the case. False where it raised AnalysisError."""
+        """Run the model at x (driver-scaled), recording the case. False where it raised AnalysisError or
+        gave a non-finite objective or constraint."""
         if self._at(x):
             return self._cur_ok
         model = self._problem().model
@@ -370,14 +371,19 @@ class IpoptDriver(Driver):
                     self._run_solve_nonlinear()
             except om.AnalysisError as exc:
                 model._clear_iprint()
-                self.failed_evaluations += 1
-                self._x_cur = np.array(x, dtype=float, copy=True)
-                self._cur_ok = False
-                self._jac_cur = None
-                log.info("model evaluation failed at an IPOPT trial point (%s); IPOPT cuts its step", exc)
-                return False
+                return self._failed(x, f"the model raised AnalysisError: {exc}")
         self._remember_current(x)
+        if not (np.isfinite(self._f_cur) and np.all(np.isfinite(self._g_cur))):
+            return self._failed(x, "non-finite objective or constraint values")
         return True
+
+    def _failed(self, x, why):
+        self.failed_evaluations += 1
+        self._x_cur = np.array(x, dtype=float, copy=True)
+        self._cur_ok = False
+        self._jac_cur = None
+        log.info("failed model evaluation at an IPOPT trial point (%s); IPOPT cuts its step", why)
+        return False
 
     def _jacobian_at(self, x):
         """Total Jacobian of [objective; nonlinear constraints] at x, driver-scaled, dense array."""
@@ -391,7 +397,13 @@ class IpoptDriver(Driver):
                 self._problem().model._clear_iprint()
                 log.warning("derivatives failed at an accepted point (%s)", exc)
                 raise _cyipopt().CyIpoptEvaluationError(str(exc)) from exc
-            self._jac_cur = np.atleast_2d(np.asarray(J, dtype=float))
+            J = np.atleast_2d(np.asarray(J, dtype=float))
+            if not np.all(np.isfinite(J)):
+                # IPOPT only differentiates at points it accepted: there is no step to cut, it stops
+                # with an invalid-number status (reported in result.exit_status)
+                log.warning("non-finite total derivatives at an accepted point")
+                raise _cyipopt().CyIpoptEvaluationError("non-finite total derivatives")
+            self._jac_cur = J
         return self._jac_cur
 
     def _objective(self, x):
