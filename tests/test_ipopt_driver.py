@@ -296,6 +296,18 @@ def test_failure_at_the_start_is_reported_not_raised():
     assert "starting point" in res.exit_status
 
 
+def test_non_finite_start_is_reported_not_raised():
+    class NaNAtStart(Bowl):
+        def compute(self, inputs, outputs):
+            super().compute(inputs, outputs)
+            if inputs["x"][0] == 0.0:
+                outputs["g"] = np.inf
+
+    res = bowl_problem(IpoptDriver(), comp=NaNAtStart).run_driver()
+    assert not res.success
+    assert "starting point" in res.exit_status
+
+
 def test_opt_settings_reach_ipopt():
     d = IpoptDriver(tol=1e-10)
     d.opt_settings["max_iter"] = 3

@@ -62,20 +62,16 @@ def _finite_bound(b, size, sign):
 
 def _add_option(nlp, key, val):
     """One IPOPT option; an integer given for a real-valued option is taken as that real."""
-    try:
-        nlp.add_option(key, val)
-        return
-    except TypeError:
-        if not isinstance(val, int) or isinstance(val, bool):
-            nlp.close()
-            raise InputError(f"IPOPT rejected the option {key} = {val!r}: not an IPOPT option, or not a value "
-                             f"of its type", key=f"opt_settings.{key}") from None
-    try:
-        nlp.add_option(key, float(val))
-    except TypeError:
-        nlp.close()
-        raise InputError(f"IPOPT rejected the option {key} = {val!r}: not an IPOPT option, or not a value "
-                         f"of its type", key=f"opt_settings.{key}") from None
+    tries = [val, float(val)] if isinstance(val, int) and not isinstance(val, bool) else [val]
+    for v in tries:
+        try:
+            nlp.add_option(key, v)
+            return
+        except TypeError:
+            pass
+    nlp.close()
+    raise InputError(f"IPOPT rejected the option {key} = {val!r}: not an IPOPT option, or not a value of its "
+                     f"type", key=f"opt_settings.{key}")
 
 
 class _Layout:
@@ -104,7 +100,7 @@ class IpoptDriver(Driver):
 
     After a run: `result` (success, model_evals, deriv_evals, runtime, exit_status = IPOPT's status
     message), `nlp_iterations` (IPOPT iterations), `failed_evaluations` (trial points where the model
-    raised AnalysisError), `ipopt_info` (cyipopt's info dict: x, g, obj_val, multipliers, status).
+    raised AnalysisError or gave non-finite values), `ipopt_info` (cyipopt's info dict: x, g, obj_val, multipliers, status).
     """
 
     def __init__(self, **kwargs):
@@ -199,6 +195,11 @@ class IpoptDriver(Driver):
         x0 = np.concatenate([np.atleast_1d(v).ravel()
                              for v in self.get_design_var_values(driver_scaling=True).values()])
         self._remember_current(x0)
+        if not (np.isfinite(self._f_cur) and np.all(np.isfinite(self._g_cur))):
+            self._exit_message = "the model gave non-finite objective or constraints at the starting point"
+            log.warning("IPOPT not started: %s", self._exit_message)
+            self.fail = True
+            return True
         nlp = _cyipopt().Problem(n=int(self._layout.n), m=int(self._layout.m), problem_obj=_Callbacks(self),
                                lb=self._lb, ub=self._ub, cl=self._cl, cu=self._cu)
         for key, val in self._ipopt_options().items():
