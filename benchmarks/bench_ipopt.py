@@ -59,8 +59,10 @@ def _run(driver_factory):
         sr = getattr(d, "_scipy_optimize_result", None)
         nit, failed = (int(sr.nit) if sr is not None else -1), d.failed_evaluations
     out = {"converged": bool(r["success"]), "status": str(d.result.exit_status), "nlp_iterations": int(nit),
-           "model_evals": int(r["model_evals"]), "deriv_evals": int(r["deriv_evals"]), "failed_trials": int(failed),
-           "wall_s": float(r["wall_s"]), "model_s": float(d.result.model_time), "deriv_s": float(d.result.deriv_time), "m_p_nlp_kg": float(r["m_p_nlp"]), "m_p_refined_kg": float(r["m_p_refined"])}
+           "model_evals": int(r["model_evals"]), "deriv_evals": int(r["deriv_evals"]),
+           "failed_trials": int(failed), "wall_s": float(r["wall_s"]), "model_s": float(d.result.model_time),
+           "deriv_s": float(d.result.deriv_time), "m_p_nlp_kg": float(r["m_p_nlp"]),
+           "m_p_refined_kg": float(r["m_p_refined"])}
     prob.cleanup()
     return out
 

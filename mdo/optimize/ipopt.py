@@ -100,7 +100,8 @@ class IpoptDriver(Driver):
 
     After a run: `result` (success, model_evals, deriv_evals, runtime, exit_status = IPOPT's status
     message), `nlp_iterations` (IPOPT iterations), `failed_evaluations` (trial points where the model
-    raised AnalysisError or gave non-finite values), `ipopt_info` (cyipopt's info dict: x, g, obj_val, multipliers, status).
+    raised AnalysisError or gave non-finite values), `ipopt_info` (cyipopt's info dict: x, g, obj_val,
+    multipliers, status).
     """
 
     def __init__(self, **kwargs):
