@@ -127,7 +127,10 @@ def _point_dir(out: str, pid: str) -> str:
 
 def _warm_guess(task: PointTask, point: Study):
     """(ancestor id, guess) from the nearest certified ancestor's best solution, the point's own parameters
-    and initial state put in; None when no ancestor is certified."""
+    and initial state put in; None when no ancestor is certified. The guess is re-shot (its controls and
+    durations flown with the point's parameters, zero defects): on the ascent at 350 m^2 that start certified
+    in 35 evaluations, where the neighbour's own segment states (defects left for the NLP to close) made
+    SLSQP fail."""
     for anc in task.ancestors:
         d = _point_dir(task.out, anc)
         try:
@@ -226,7 +229,7 @@ def execute_point(task: PointTask) -> dict:
 
         anc, g = warm
         starts.append(("warm", "warm", lambda: FirstGuesses("warm", [g], [f"warm start from {anc}"], 0, 0.0,
-                                                           {"from": anc}), False, None))
+                                                           {"from": anc}), True, None))
     if trade.strategy == "heuristic":
         starts.append(("heuristic", "heuristic", lambda: strategies.heuristic(point), True, None))
     else:

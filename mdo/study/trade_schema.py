@@ -139,6 +139,10 @@ def _grid(gsec: Section, study) -> list[SweptParameter]:
         gsec.used.add(name)
         psec = Section(gsec.ctx, gsec.data[name], gsec.path + (name,))
         units, _ = _param(gsec, name, study)
+        if psec.has("values") and any(psec.has(k) for k in ("from", "to", "points")):
+            raise psec.error("values", "values, or from, to and points, expected, not both (a study that "
+                                       "extends another merges this mapping with the base's: set the base's "
+                                       "keys to null)")
         if psec.has("values"):
             raw = psec.take("values", None)
             if not isinstance(raw, list) or not raw:
