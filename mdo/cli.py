@@ -55,6 +55,9 @@ def _add_study_commands(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--runs", type=_positive, help="runs of aidea / random (default: the study's)")
     r.add_argument("--seed", type=_non_negative, help="base seed of aidea / random runs (default: the study's)")
     r.add_argument("--workers", type=_positive, default=1, help="local processes running runs side by side")
+    r.add_argument("--executor", default="local", choices=("local", "mpi"),
+                   help="local processes, or the ranks of an MPI job (mpiexec -n N python -m mpi4py.futures "
+                        "-m mdo.cli run STUDY --executor mpi)")
     r.add_argument("--out", help="results directory (default: the study's outputs.dir)")
     r.add_argument("--resume", action="store_true", help="keep the finished runs of --out and run the rest")
     r.set_defaults(func=_run)
@@ -107,7 +110,7 @@ def _run(args: argparse.Namespace) -> int:
     strategies = None if args.strategy == "all" else [args.strategy]
     out = args.out or study.outputs.dir
     summary = run_study(study, strategies=strategies, runs=args.runs, seed=args.seed, workers=args.workers,
-                        out=out, resume=args.resume)
+                        out=out, resume=args.resume, executor=args.executor)
     if study.outputs.n2:
         _write_n2(study, os.path.join(out, "n2.html"))
     plot_results(out)

@@ -140,14 +140,15 @@ def _on_sigterm(signum, frame):
 
 
 def run_study(study: Study, strategies=None, runs=None, seed=None, workers: int = 1, out: str | None = None,
-              resume: bool = False, progress: bool | None = None) -> dict:
+              resume: bool = False, progress: bool | None = None, executor: str = "local") -> dict:
     """Run (or resume) the study's runs; returns the summary. Ctrl-C or SIGTERM stops after saving every
-    finished run (the summary then covers those; --resume completes it)."""
+    finished run (the summary then covers those; --resume completes it). `executor`: "local" (processes,
+    `workers` of them) or "mpi" (the ranks of an mpi4py.futures pool), as mdo.parallel.run_tasks."""
     out = out or study.outputs.dir
     rd = R.ResultsDir(out)
     rd.prepare(study, resume)
     tty = sys.stderr.isatty() if progress is None else progress
-    tasks = plan_runs(study, strategies, runs, seed, out, progress=tty and workers <= 1)
+    tasks = plan_runs(study, strategies, runs, seed, out, progress=tty and workers <= 1 and executor != "mpi")
     done = rd.finished_runs() if resume else {}
     todo = [t for t in tasks if t.run_id not in done]
     if done:
@@ -181,7 +182,7 @@ def run_study(study: Study, strategies=None, runs=None, seed=None, workers: int 
     if workdir is None:
         os.environ["OPENMDAO_WORKDIR"] = rd.sub("openmdao")
     try:
-        run_tasks(execute, todo, workers=workers, on_result=finished)
+        run_tasks(execute, todo, workers=workers, on_result=finished, executor=executor)
     except KeyboardInterrupt:
         interrupted = True
         _log.warning("interrupted: the finished runs are saved in %s; `--resume` continues", out)
