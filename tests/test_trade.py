@@ -365,3 +365,78 @@ def test_mdo_run_under_mpirun_gives_the_serial_runs(tmp_path):
     got = json.loads((tmp_path / "mpi" / "summary.json").read_text())
     key = [(r["run"], r["seed"], r["objective"], r["evals"]) for r in ref["runs"]]
     assert [(r["run"], r["seed"], r["objective"], r["evals"]) for r in got["runs"]] == key
+
+
+TWO = """extends: SSTO
+study: two
+trade:
+  grid:
+    S_ref: {values: [250 m**2, 350 m**2]}
+    F_vac: {from: 3.5 MN, to: 4.5 MN, points: 2}
+"""
+
+
+def test_a_two_parameter_grid_plans_every_combination_and_draws_the_carpet(tmp_path):
+    f = tmp_path / "two.yaml"
+    f.write_text(TWO.replace("SSTO", os.path.relpath(ROOT / "studies" / "ssto_ascent.yaml", tmp_path)))
+    study = load(str(f))
+    assert study.trade.points == [(250.0, 3.5e6), (250.0, 4.5e6), (350.0, 3.5e6), (350.0, 4.5e6)]
+    # all four are equally far from the base (300 m^2, 4 MN): p00 first; p01 and p02 next to it; p03 from p01
+    # (p01 and p02 are equally near; the one first in the order)
+    tasks = plan_points(study)
+    assert [(t.wave, t.ancestors) for t in tasks] == [(0, ()), (1, ("p00",)), (1, ("p00",)), (2, ("p01", "p00"))]
+    # the figures of such a trade, from its summary: F = 1000 + S_ref - F_vac / 1e4, one point infeasible
+    from mdo.study.trade import sensitivities
+    from mdo.study.trade_plots import plot_trade
+
+    pts = [{"point": t.point_id, "values": {"S_ref": t.values[0], "F_vac": t.values[1]},
+            "figure_of_merit": None if t.index == 3 else 1000 + t.values[0] - t.values[1] / 1e4} for t in tasks]
+    sens = sensitivities(study.trade, pts)
+    # a plane through three points of a plane is that plane: elasticities b * mean(x) / mean(F), by hand
+    F = [p["figure_of_merit"] for p in pts[:3]]
+    assert sens["S_ref"] == pytest.approx(1.0 * np.mean([250, 250, 350]) / np.mean(F), rel=1e-12)
+    assert sens["F_vac"] == pytest.approx(-1e-4 * np.mean([3.5e6, 4.5e6, 3.5e6]) / np.mean(F), rel=1e-12)
+    summary = {"study": {"name": "two"}, "design": "grid", "sensitivity": sens,
+               "figure_of_merit": {"label": "payload", "units": "kg"}, "points": pts,
+               "parameters": [{"name": p.name, "units": p.units, "values": list(p.values)}
+                              for p in study.trade.parameters]}
+    files = plot_trade(str(tmp_path), study, summary)
+    names = sorted(os.path.basename(p) for p in files)
+    assert names == sorted(f"{n}.{e}" for n in ("fom_S_ref", "fom_F_vac", "carpet", "sensitivity")
+                           for e in ("png", "svg"))
+    assert all(os.path.getsize(p) > 1000 for p in files)
+
+
+def test_payload_needs_a_state_and_a_parameter_in_the_same_units(tmp_path):
+    f = tmp_path / "pay.yaml"
+    f.write_text(TRADE.read_text().replace("extends: brachistochrone.yaml", "extends: " + os.path.relpath(
+        HERE / "studies" / "brachistochrone.yaml", tmp_path)).replace(
+        "  warm_start: true\n", "  warm_start: true\n  figure_of_merit: {payload: {mass: p0.v, minus: g}}\n"))
+    with pytest.raises(StudyError) as err:
+        load(str(f))
+    assert "key trade.figure_of_merit.payload.minus" in str(err.value) and "same units" in str(err.value)
+
+
+def test_a_parameter_written_as_a_constant_is_swept_with_every_bound_written_with_it(tmp_path):
+    """ssto_ascent.yaml writes `m_dry: m_dry`: sweeping it moves the mass bounds and the burnout constraint."""
+    from mdo.study.trade_schema import point_study
+
+    f = tmp_path / "mdry.yaml"
+    f.write_text(textwrap.dedent(f"""\
+        extends: {os.path.relpath(ROOT / 'studies' / 'ssto_ascent.yaml', tmp_path)}
+        study: mdry
+        trade:
+          grid:
+            m_dry: {{values: [48 t, 52 t]}}
+          figure_of_merit: {{payload: {{mass: rocket.m, minus: m_dry}}}}
+        """))
+    study = load(str(f))
+    assert study.trade.figure_of_merit.maximise and study.trade.figure_of_merit.minus == "m_dry"
+    pt = point_study(study, study.trade, (52000.0,), "p01")
+    assert pt.parameters["m_dry"][0] == 52000.0
+    for ph in pt.phases.values():
+        assert next(s for s in ph.states if s.name == "m").lower == 52000.0
+    burnout = next(c for c in pt.phases["rocket"].boundary_constraints if c.name == "m")
+    assert burnout.lower == 52000.0
+    # the base study is untouched, and another parameter (a literal) is swept alone
+    assert study.parameters["m_dry"][0] == 50100.0
