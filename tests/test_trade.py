@@ -438,5 +438,5 @@ def test_a_parameter_written_as_a_constant_is_swept_with_every_bound_written_wit
         assert next(s for s in ph.states if s.name == "m").lower == 52000.0
     burnout = next(c for c in pt.phases["rocket"].boundary_constraints if c.name == "m")
     assert burnout.lower == 52000.0
-    # the base study is untouched, and another parameter (a literal) is swept alone
+    # the trade study itself keeps the base value
     assert study.parameters["m_dry"][0] == 50100.0
