@@ -81,7 +81,7 @@ def test_trade_times_follow_the_cycloid_and_every_output_is_written(serial):
         assert (out / "figures" / f"{fig}.png").stat().st_size > 1000
     for pid in ("p00", "p01", "p02"):
         rec = json.loads((out / "points" / pid / "summary.json").read_text())
-        assert rec["certified"] and rec["best"]["id"].startswith(rec["start"])
+        assert rec["certified"] and rec["best"]["strategy"] == rec["start"]
         h = read_table_csv(str(out / "points" / pid / "histories" / f"{rec['best']['id']}_refined.csv"))
         assert abs(h["x"][-1] - 10.0) < 1e-3 and abs(h["y"][-1] - 5.0) < 1e-3
         # the point's own study: its g is the swept value
@@ -176,7 +176,7 @@ def test_a_point_the_nlp_cannot_solve_is_recorded_with_its_reason(tmp_path):
     assert list(rows["certified"]) == ["False", "True"]
     assert rows["objective"][0] == "" and rows["figure_of_merit"][0] == ""
     # tried from the certified neighbour, then from the heuristic; the reason of each is kept
-    assert "warm:" in rows["reason"][0] and "heuristic:" in rows["reason"][0]
+    assert "warm_p01:" in rows["reason"][0] and "heuristic:" in rows["reason"][0]
     assert rows["reason"][1] == ""
     assert abs(float(rows["objective"][1]) - cycloid_time(G0)) < 2e-3
     # the figure marks it; the summary counts it

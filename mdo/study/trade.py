@@ -7,7 +7,8 @@ point before it in that order. A point's wave is its parent's plus one; the wave
 the points of a wave side by side. So the solutions, and trade.csv, do not depend on the executor or the
 number of workers. A point whose parent is not certified starts from its nearest certified ancestor; a point
 with none (the first, or `warm_start: false`) starts from the trade's strategy (heuristic or one AIDEA run
-seeded `trade.seed + index`), which is also its fallback when the warm start is not certified.
+seeded `trade.seed + index`), which is also its fallback when the warm starts (from its WARM_TRIES nearest
+certified ancestors, nearest first) are not certified.
 
 Results directory:
 
@@ -125,13 +126,20 @@ def _point_dir(out: str, pid: str) -> str:
     return os.path.join(out, "points", pid)
 
 
-def _warm_guess(task: PointTask, point: Study):
-    """(ancestor id, guess) from the nearest certified ancestor's best solution, the point's own parameters
-    and initial state put in; None when no ancestor is certified. The guess is re-shot (its controls and
-    durations flown with the point's parameters, zero defects): on the ascent at 350 m^2 that start certified
-    in 35 evaluations, where the neighbour's own segment states (defects left for the NLP to close) made
-    SLSQP fail."""
+WARM_TRIES = 2  # warm starts tried per point: from its nearest certified ancestors, nearest first
+
+
+def _warm_guesses(task: PointTask, point: Study, n: int = WARM_TRIES) -> list[tuple[str, dict]]:
+    """[(ancestor id, guess)] from the best solutions of the point's n nearest certified ancestors, the
+    point's own parameters and initial state put in. Each guess is re-shot (its controls and durations flown
+    with the point's parameters, zero defects): on the ascent at 350 m^2 that start certified in 35
+    evaluations where the neighbour's own segment states (defects left for the NLP to close) made SLSQP fail;
+    and where SLSQP fails from the parent's solution, the grandparent's often certifies (38 evaluations
+    there): the NLP is that sensitive to where it starts."""
+    out = []
     for anc in task.ancestors:
+        if len(out) == n:
+            break
         d = _point_dir(task.out, anc)
         try:
             rec = R.read_json(os.path.join(d, "summary.json"))
@@ -146,8 +154,8 @@ def _warm_guess(task: PointTask, point: Study):
         for s, v in point.initial.items():
             first["states"][s] = np.array(first["states"][s], dtype=float)
             first["states"][s][0] = v
-        return anc, g
-    return None
+        out.append((anc, g))
+    return out
 
 
 def _figure_of_merit(trade: TradeStudy, point: Study, r: dict) -> float | None:
@@ -222,14 +230,13 @@ def execute_point(task: PointTask) -> dict:
     if os.path.isdir(rd.path):  # what an interrupted attempt left
         shutil.rmtree(rd.path)
     rd.prepare(point, resume=False)
-    starts = []
-    warm = _warm_guess(task, point) if trade.warm_start else None
-    if warm is not None:
-        from mdo.study.strategies import FirstGuesses
+    from mdo.study.strategies import FirstGuesses
 
-        anc, g = warm
-        starts.append(("warm", "warm", lambda: FirstGuesses("warm", [g], [f"warm start from {anc}"], 0, 0.0,
-                                                           {"from": anc}), True, None))
+    starts = []
+    warm = _warm_guesses(task, point) if trade.warm_start else []
+    for anc, g in warm:
+        starts.append((f"warm_{anc}", "warm", lambda anc=anc, g=g: FirstGuesses(
+            "warm", [g], [f"warm start from {anc}"], 0, 0.0, {"from": anc}), True, None))
     if trade.strategy == "heuristic":
         starts.append(("heuristic", "heuristic", lambda: strategies.heuristic(point), True, None))
     else:
@@ -253,7 +260,8 @@ def execute_point(task: PointTask) -> dict:
     good = [dict(s, run=r["run"], strategy=r["strategy"]) for r in runs for s in r["solutions"] if s.get("certified")]
     best = min(good, key=lambda s: s["objective_refined"]) if good else None
     rec = _record(task, trade, status="certified" if best else "not certified",
-                  warm_from=warm[0] if warm is not None else None, runs=runs, best=best,
+                  warm_from=" ".join(a for a, _ in warm if f"warm_{a}" in {r["run"] for r in runs}) or None,
+                  runs=runs, best=best,
                   reason=None if best else " | ".join(f"{r['run']}: {_reason(r)}" for r in runs),
                   wall_s=time.perf_counter() - t0)
     _drop_empty(rd, ("runs", "recorders", "figures"))
@@ -271,7 +279,7 @@ def _record(task: PointTask, trade: TradeStudy, status: str, warm_from=None, run
             wall_s=0.0) -> dict:
     return {"point": task.point_id, "index": task.index, "values": dict(zip(trade.names, task.values)),
             "wave": task.wave, "ancestors": list(task.ancestors), "seed": task.seed, "status": status,
-            "certified": best is not None, "warm_from": warm_from, "start": best["run"] if best else None,
+            "certified": best is not None, "warm_from": warm_from, "start": best["strategy"] if best else None,
             "objective": best["objective_refined"] if best else None,
             "figure_of_merit": best.get("figure_of_merit") if best else None,
             "evaluations": sum(int(r.get("evals") or 0) for r in runs), "reason": reason, "wall_s": wall_s,
