@@ -157,9 +157,10 @@ def local_search(evaluate: Callable, x0: np.ndarray, f0: float, lower: np.ndarra
         else:
             # a solve that ends on a failed QP or line search (its quasi-Newton model gone bad) starts
             # again from the best point with a fresh model, while that still gains
+            cache: dict = {}  # the last point and gradient stencil, shared by the solves
             for _ in range(_MAX_SOLVES):
                 before = counted.best_phi
-                message = _slsqp_constrained(counted, layout, counted.best_x.copy(), lower, upper, ftol)
+                message = _slsqp_constrained(counted, layout, counted.best_x.copy(), lower, upper, ftol, cache)
                 gained = before - counted.best_phi
                 if not message.startswith(_RETRY) or gained <= _RETRY_GAIN * max(1.0, abs(before)):
                     break
@@ -195,16 +196,20 @@ def _slsqp_unconstrained(counted: _Counted, x0, lower, upper, ftol) -> str:
     return str(res.message)
 
 
-def _slsqp_constrained(counted: _Counted, layout, x0, lower, upper, ftol) -> str:
-    """SLSQP on f with layout's constraints: ineq rows g - lower >= 0, upper - g >= 0; eq rows g - equals = 0."""
+def _slsqp_constrained(counted: _Counted, layout, x0, lower, upper, ftol, cache=None) -> str:
+    """SLSQP on f with layout's constraints: ineq rows g - lower >= 0, upper - g >= 0; eq rows g - equals = 0.
+
+    cache: a dict kept between calls, so that a solve restarted at the last point does not evaluate it
+    (and its gradient stencil) again."""
     d = x0.size
     eq = layout.is_equality
     lo_rows = np.flatnonzero(~eq & np.isfinite(layout.lower))
     hi_rows = np.flatnonzero(~eq & np.isfinite(layout.upper))
     eq_rows = np.flatnonzero(eq)
-    point = {"x": None}
-    grad = {"x": None}
-    good = {"f": None, "g": None}
+    cache = {} if cache is None else cache
+    point = cache.setdefault("point", {"x": None})
+    grad = cache.setdefault("grad", {"x": None})
+    good = cache.setdefault("good", {"f": None, "g": None})
 
     def at(x):
         x = np.clip(x, lower, upper)
