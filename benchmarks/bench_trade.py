@@ -1,7 +1,7 @@
 """Speed-up of a trade study on 2 local worker processes over 1, and the wall time per point.
 
 Default study: the brachistochrone trade of the tests at 4 values of g, without warm starts (so the four points
-form one wave and can all run side by side) and with a finer transcription (8 segments of 4 control nodes) so
+form one wave and can all run side by side) and with a finer transcription (8 segments of 3 control nodes) so
 that a point costs more than starting a worker. Any study with a trade section can be given instead. The trade
 runs serially, then on 2 workers, into temporary directories; the two trade.csv files must be identical. The
 last line is one JSON object.
@@ -25,7 +25,7 @@ TESTS = os.path.join(ROOT, "tests")
 DEFAULT = """extends: {base}
 study: bench_trade
 phases:
-  p0: {{segments: 8, control_nodes: 4, steps_per_segment: 16, path_points: 5}}
+  p0: {{segments: 8, control_nodes: 3, steps_per_segment: 16, path_points: 5}}
 trade:
   grid:
     g: {{values: [6 m/s**2, 8 m/s**2, 12 m/s**2, 14 m/s**2], from: null, to: null, points: null}}
