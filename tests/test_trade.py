@@ -440,3 +440,28 @@ def test_a_parameter_written_as_a_constant_is_swept_with_every_bound_written_wit
     assert burnout.lower == 52000.0
     # the trade study itself keeps the base value
     assert study.parameters["m_dry"][0] == 50100.0
+
+
+AIDEA = """extends: BRACH
+study: trade_aidea
+trade:
+  grid:
+    g: {values: [9.80665 m/s**2, 12 m/s**2]}
+  strategy: aidea
+  warm_start: false
+"""
+
+
+def test_aidea_per_point_with_seeds_derived_from_the_point(tmp_path):
+    study_file = _study_file(tmp_path, "aidea.yaml", AIDEA)
+    s = run_trade(load(str(study_file)), out=str(tmp_path / "out"), progress=False)
+    assert s["certified"] == 2
+    # the base seed is the aidea section's (3); point i runs AIDEA from 3 + i
+    assert [p["seed"] for p in s["points"]] == [3, 4]
+    for p in s["points"]:
+        assert p["start"] == "aidea" and p["warm_from"] is None
+        # a certified solution: none can beat the cycloid's time by more than the transcription
+        # error (1500 AIDEA evaluations do not always find the cycloid itself)
+        assert p["objective"] > cycloid_time(p["values"]["g"]) - 2e-3
+        rec = json.loads((tmp_path / "out" / "points" / p["point"] / "summary.json").read_text())
+        assert rec["runs"][0]["strategy_info"]["seed"] == p["seed"]
