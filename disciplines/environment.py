@@ -454,19 +454,31 @@ _SMOOTH_FAST_LO = SMOOTH_Z_MIN
 _SMOOTH_FAST_HI = SMOOTH_Z_MAX - SMOOTH_DZ
 
 
+_L0_T, _L0_LAPSE, _L0_LNP = float(_T_BASE[0]), float(_LAPSE[0]), float(_LNP_BASE[0])
+
+
 @jitable
-def _smooth_point_covers(z):
-    """``_smooth_point`` is the smooth form at z: from the grid's bottom up, and NaN (which it
-    returns as NaN, as the array form does)."""
-    return not z < SMOOTH_Z_MIN
+def _below_point(z, exp, sqrt):
+    """``_below`` at one altitude z < Z_LOW, as values (T, p, rho, a): layer 0 at the soft-floored
+    altitude. A candidate that dives below the spline grid is common in a global search; without this
+    form every node of its batch went back to the components' numpy code for the rest of the segment."""
+    u = min((Z_LOW - z) / _LOW_WIDTH, 40.0)  # tanh is 1 to double precision beyond 40
+    zeta = Z_LOW - _LOW_WIDTH * np.tanh(u)
+    h = R0_US76 * zeta / (R0_US76 + zeta)
+    t = _L0_T + _L0_LAPSE * h
+    lnp = _L0_LNP - G0 / (R_AIR * _L0_LAPSE) * np.log(t / _L0_T)
+    p = exp(lnp)
+    return t, p, p / (R_AIR * t), sqrt(GAMMA_AIR * R_AIR * t)
 
 
 @jitable
 def _smooth_point(z, rows, exp, sqrt, k_t):
-    """``(T, p, rho, a)`` of the smooth form at one altitude z >= SMOOTH_Z_MIN, as
-    ``_smooth_values_split`` gives it: the spline of z's interval (rows[i] is interval i's
-    coefficients: ``_spline_value_rows()`` in Python, its 2-D array when compiled), and above the
-    grid the exact form's tail."""
+    """``(T, p, rho, a)`` of the smooth form at one altitude, as ``_smooth_values_split`` gives it:
+    the spline of z's interval (rows[i] is interval i's coefficients: ``_spline_value_rows()`` in
+    Python, its 2-D array when compiled), above the grid the exact form's tail, below it the
+    saturating continuation; NaN gives NaN."""
+    if z < SMOOTH_Z_MIN:
+        return _below_point(z, exp, sqrt)
     if not z <= SMOOTH_Z_MAX:  # NaN too: it must not reach the index arithmetic
         t, _, lnp, _, lnr, _ = _tail(z)
         return t, exp(lnp), exp(lnr), sqrt(GAMMA_AIR * R_AIR * t)
@@ -581,10 +593,14 @@ _GRAVITY_ARRAY = tuple(_c(k) for k in _GRAVITY_CONSTANTS)
 
 
 @jitable
-def _gravity_above_floor(r, lat):
-    """``_gravity_kernel`` is the model at r: above the soft floor (and NaN, which it returns as
-    NaN, as the general form does)."""
-    return not r < _R_FLOOR
+def _gravity_point(r, lat, sin, cos, k):
+    """``_gravity_kernel`` at the soft-floored radius, so at any radius (NaN gives NaN): the compiled
+    form of ``gravity``. An RK stage of a candidate that is diving out of the model's domain can reach
+    absurd radii (seen: -1e100 m) before the step's end stops it; with a floor test here instead, that
+    one stage sent every node of its batch back to the components' numpy code."""
+    if r < _R_FLOOR:
+        r = _R_FLOOR - _R_FLOOR_WIDTH * np.tanh(min((_R_FLOOR - r) / _R_FLOOR_WIDTH, 40.0))
+    return _gravity_kernel(r, lat, sin, cos, k)
 
 
 @jitable
@@ -717,7 +733,7 @@ class Atmosphere(NodeComponent):
         if not self._smooth:
             return None
         return PointKernel(_smooth_point, ("h",), ("T", "p", "rho", "a"),
-                           (_spline_point_table(), np.exp, np.sqrt, _K_T_FLOAT), valid=_smooth_point_covers)
+                           (_spline_point_table(), np.exp, np.sqrt, _K_T_FLOAT))
 
     def compute_partials(self, inputs, partials):
         _, ders = self._evaluate(inputs["h"])
@@ -754,8 +770,7 @@ class Gravity(NodeComponent):
         outputs["g_phi"] = g_phi
 
     def point_kernel(self):
-        return PointKernel(_gravity_kernel, ("r", "lat"), ("g_r", "g_phi"), (np.sin, np.cos, _GRAVITY_CONSTANTS),
-                           valid=_gravity_above_floor)
+        return PointKernel(_gravity_point, ("r", "lat"), ("g_r", "g_phi"), (np.sin, np.cos, _GRAVITY_CONSTANTS))
 
     def compute_partials(self, inputs, partials):
         _, _, grr, grl, gpr, gpl = gravity_with_derivatives(inputs["r"], inputs["lat"])

@@ -52,8 +52,8 @@ def test_fused_kernel_equalsrun_ode(mode, runs, nn):
 
 @pytest.mark.parametrize("mode", ["airbreathing", "rocket"])
 def test_fused_kernel_out_of_table_and_non_finite_nodes(mode):
-    """Above the spline grid (the exact tail, inside the compiled loop), below it (the general
-    compute takes over), and a NaN lane: the same answers as run_model."""
+    """Above the spline grid (the exact tail), below it (the saturating continuation), both inside the
+    compiled loop, and a NaN lane: the same answers as run_model."""
     from disciplines.environment import SMOOTH_Z_MAX, SMOOTH_Z_MIN, WGS84_A
     from disciplines.ode import SpaceplaneODE
     nn = 6
@@ -79,6 +79,37 @@ def test_fused_kernel_out_of_table_and_non_finite_nodes(mode):
     p = run_ode(SpaceplaneODE, {"mode": mode}, len(keep), sub)
     for i, s in enumerate(STATES):
         np.testing.assert_allclose(out[i, keep], p.get_val(f"{s}_dot"), rtol=1e-14, atol=1e-300)
+
+
+@pytest.mark.parametrize("mode", ["airbreathing", "rocket"])
+def test_fused_kernel_keeps_nodes_far_outside_the_domain_in_the_compiled_loop(mode, monkeypatch):
+    """Below the spline grid (the saturating continuation), below the gravity floor, at absurd radii an RK
+    stage of a diving candidate reaches: the compiled loop's own point forms, never the generic kernel,
+    and the same answers as run_model."""
+    import mdo.propagation.fast_ode as F
+    from disciplines.environment import SMOOTH_Z_MIN, WGS84_A, _R_FLOOR
+    from disciplines.ode import SpaceplaneODE
+
+    calls = []
+    build = F.build_fused_kernel
+
+    def counting(fast, x_inputs, u_inputs, rate_outputs, generic):
+        def g(x, u, t, out):
+            calls.append(1)
+            return generic(x, u, t, out)
+        return build(fast, x_inputs, u_inputs, rate_outputs, g)
+
+    monkeypatch.setattr(F, "build_fused_kernel", counting)
+    nn = 6
+    case = spaceplane_inputs(nn, np.random.default_rng(11), mode)
+    case["r"][:5] = [WGS84_A + SMOOTH_Z_MIN - 2e3, WGS84_A - 3e5, 0.5 * _R_FLOOR, -3e6, -1e100]
+    p = run_ode(SpaceplaneODE, {"mode": mode}, nn, case)
+    ev = FastODE(SpaceplaneODE, {"mode": mode}, nn)
+    _, out = _fused_call(ev, case)
+    assert not calls
+    # the soft floors make the field and the air finite at any radius; the folded gravity polynomial
+    # and the Legendre form agree to round-off
+    _compare(ev, p, out, rtol=1e-13)
 
 
 def test_fused_kernel_rocket_bad_isp_raises():
