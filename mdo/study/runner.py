@@ -71,7 +71,7 @@ def _study(path: str) -> Study:
 
 def execute(task: RunTask) -> dict:
     """One run: first guesses from its strategy, each converged and certified; the run's record is saved."""
-    from mdo.study import pipeline, strategies
+    from mdo.study import strategies
 
     if not logging.getLogger().handlers:  # a spawned worker: say what happens, but not every detail
         logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
@@ -81,42 +81,55 @@ def execute(task: RunTask) -> dict:
             quiet_framework_warnings()
     study = _study(task.study_file)
     res = R.ResultsDir(task.out)
+    make = {"heuristic": lambda: strategies.heuristic(study),
+            "aidea": lambda: strategies.aidea_run(study, task.seed, progress=task.progress),
+            "random": lambda: strategies.random_point(study, task.seed)}[task.strategy]
+    rec = run_start(study, res, task.run_id, task.strategy, task.seed, make)
+    rec["index"] = task.index
+    R.write_json(res.sub("runs", f"{task.run_id}.json"), rec)
+    return rec
+
+
+def run_start(study: Study, res: "R.ResultsDir", run_id: str, strategy: str, seed, make, reshoot: bool = True,
+              extra=None) -> dict:
+    """First guesses from make() (a strategy), each converged and certified (pipeline.solve_guess), their
+    solutions and histories saved; returns the run's record. extra(r) -> dict adds figures of a converged
+    solution to its entry (a trade's figure of merit). A strategy or a solve that raises is recorded as that
+    run's or that solution's failure."""
+    from mdo.study import pipeline
+
     t0 = time.perf_counter()
-    rec = {"run": task.run_id, "strategy": task.strategy, "index": task.index, "seed": task.seed,
-           "status": "ok", "error": None, "solutions": []}
+    rec = {"run": run_id, "strategy": strategy, "seed": seed, "status": "ok", "error": None, "solutions": []}
     try:
-        if task.strategy == "heuristic":
-            fg = strategies.heuristic(study)
-        elif task.strategy == "aidea":
-            fg = strategies.aidea_run(study, task.seed, progress=task.progress)
-        else:
-            fg = strategies.random_point(study, task.seed)
+        fg = make()
     except Exception as err:
-        _log.warning("run %s: the %s strategy failed: %s", task.run_id, task.strategy, err)
+        _log.warning("run %s: the %s strategy failed: %s", run_id, strategy, err)
         rec.update(status="failed", error=f"{type(err).__name__}: {err}", traceback=traceback.format_exc(),
-                   wall_s=time.perf_counter() - t0, strategy_evals=0, nlp_evals=0)
-        R.write_json(res.sub("runs", f"{task.run_id}.json"), rec)
+                   strategy_evals=0, nlp_evals=0, evals=0, certified=False, best_solution=None, objective=None,
+                   wall_s=time.perf_counter() - t0)
         return rec
     rec.update(strategy_evals=fg.evals, strategy_s=fg.wall_s, strategy_info=fg.info)
     for k, (guess, label) in enumerate(zip(fg.guesses, fg.labels)):
-        sid = f"{task.run_id}_{k + 1}"
+        sid = f"{run_id}_{k + 1}"
+        more = {}
         try:
-            r = pipeline.solve_guess(study, guess, recorder_dir=res.sub("recorders") if study.outputs.recorder
-                                     else None, label=sid)
+            r = pipeline.solve_guess(study, guess, reshoot=reshoot, label=sid,
+                                     recorder_dir=res.sub("recorders") if study.outputs.recorder else None)
             _save_solution(study, res, sid, guess, r)
+            more = extra(r) if extra is not None else {}
         except Exception as err:  # one first guess that cannot be converged is that solution's failure
             _log.warning("%s (%s): %s: %s", sid, label, type(err).__name__, err)
             r = {"certified": False, "success": False, "error": f"{type(err).__name__}: {err}",
                  "objective_nlp": None, "objective_refined": None, "model_evals": 0}
+            more = extra(None) if extra is not None else {}
         r = {key: v for key, v in r.items() if not key.startswith("_") and key != "solution"}
-        rec["solutions"].append(dict(r, id=sid, label=label))
+        rec["solutions"].append(dict(r, id=sid, label=label, **more))
     nlp_evals = sum(int(s.get("model_evals") or 0) for s in rec["solutions"])
     cert = [s for s in rec["solutions"] if s.get("certified")]
     best = min(cert, key=lambda s: s["objective_refined"]) if cert else None
     rec.update(nlp_evals=nlp_evals, evals=fg.evals + nlp_evals, wall_s=time.perf_counter() - t0,
                certified=bool(cert), best_solution=best["id"] if best else None,
                objective=best["objective_refined"] if best else None)
-    R.write_json(res.sub("runs", f"{task.run_id}.json"), rec)
     return rec
 
 

@@ -33,7 +33,6 @@ import shutil
 import signal
 import sys
 import time
-import traceback
 from dataclasses import dataclass
 
 import numpy as np
@@ -170,43 +169,16 @@ def _figure_of_merit(trade: TradeStudy, point: Study, r: dict) -> float | None:
 
 def _solve_start(point: Study, trade: TradeStudy, rd: R.ResultsDir, run_id: str, strategy: str, make,
                  reshoot: bool, seed) -> dict:
-    """One start of a point: its first guesses (make()), each converged and certified; a record in the
-    layout of the study runner's runs."""
-    from mdo.study import pipeline
-    from mdo.study.runner import _save_solution
+    """One start of a point: the study runner's run (its first guesses, each converged and certified), each
+    solution with the trade's figure of merit and its refined final states."""
+    from mdo.study.runner import run_start
 
-    t0 = time.perf_counter()
-    rec = {"run": run_id, "strategy": strategy, "seed": seed, "status": "ok", "error": None, "solutions": []}
-    try:
-        fg = make()
-    except Exception as err:
-        _log.warning("%s: the %s start failed: %s", rd.path, run_id, err)
-        rec.update(status="failed", error=f"{type(err).__name__}: {err}", traceback=traceback.format_exc(),
-                   strategy_evals=0, nlp_evals=0, evals=0, certified=False, best_solution=None, objective=None,
-                   wall_s=time.perf_counter() - t0)
-        return rec
-    rec.update(strategy_evals=fg.evals, strategy_s=fg.wall_s, strategy_info=fg.info)
-    for k, (guess, label) in enumerate(zip(fg.guesses, fg.labels)):
-        sid = f"{run_id}_{k + 1}"
-        try:
-            r = pipeline.solve_guess(point, guess, reshoot=reshoot, label=sid,
-                                     recorder_dir=rd.sub("recorders") if point.outputs.recorder else None)
-            _save_solution(point, rd, sid, guess, r)
-            fom = _figure_of_merit(trade, point, r)
-            final = r["_report"].final_state
-        except Exception as err:  # a first guess that cannot be converged is that solution's failure
-            _log.warning("%s %s (%s): %s: %s", rd.path, sid, label, type(err).__name__, err)
-            r = {"certified": False, "success": False, "error": f"{type(err).__name__}: {err}",
-                 "objective_nlp": None, "objective_refined": None, "model_evals": 0}
-            fom, final = None, {}
-        r = {key: v for key, v in r.items() if not key.startswith("_") and key != "solution"}
-        rec["solutions"].append(dict(r, id=sid, label=label, figure_of_merit=fom, final_state=final))
-    nlp = sum(int(s.get("model_evals") or 0) for s in rec["solutions"])
-    cert = [s for s in rec["solutions"] if s.get("certified")]
-    best = min(cert, key=lambda s: s["objective_refined"]) if cert else None
-    rec.update(nlp_evals=nlp, evals=fg.evals + nlp, certified=bool(cert), best_solution=best["id"] if best else None,
-               objective=best["objective_refined"] if best else None, wall_s=time.perf_counter() - t0)
-    return rec
+    def extra(r):
+        if r is None:
+            return {"figure_of_merit": None, "final_state": {}}
+        return {"figure_of_merit": _figure_of_merit(trade, point, r), "final_state": r["_report"].final_state}
+
+    return run_start(point, rd, run_id, strategy, seed, make, reshoot=reshoot, extra=extra)
 
 
 def _reason(run: dict) -> str:
