@@ -25,7 +25,7 @@ fmus: $(STAMP)
 
 # The main job: the paper's study with small budgets (heuristic, AIDEA, random starts), results in results/
 run: setup
-	$(VENV)/bin/mdo run studies/ssto_ascent_quick.yaml
+	$(VENV)/bin/mdo run studies/ssto_ascent_quick.yaml --workers 2
 
 test: setup
 	$(PY) -m pytest -q -m "not slow" $(PYTEST_ARGS)
