@@ -280,6 +280,12 @@ def _runs_csv(rd, runs) -> None:
     R.write_table_csv(rd.sub("runs.csv"), cols)
 
 
+def _first_reasons(reasons: list[str], n: int = 2) -> str:
+    """The first reasons a solution was not certified (the run's JSON has them all)."""
+    more = f" (+{len(reasons) - n} more in runs/)" if len(reasons) > n else ""
+    return "; ".join(reasons[:n]) + more
+
+
 def table_md(summary: dict) -> str:
     """The paper's Table II layout: per run, min/mean/max of the refined objectives of its certified
     solutions, and its model evaluations; then one line per strategy."""
@@ -297,7 +303,7 @@ def table_md(summary: dict) -> str:
             cert = f"{len(objs)}/{len(r['solutions'])}" if r["status"] == "ok" else f"failed: {r['error']}"
             lines.append(f"| {r['run']} | {r.get('seed') if r.get('seed') is not None else '-'} | {cert} | {mn} | "
                          f"{me} | {mx} | {int(r.get('evals') or 0) / 1e5:.4g} | {float(r.get('wall_s') or 0):.1f} |")
-        notes = [f"- {x['id']} ({x['label']}): " + (x.get("error") or "; ".join(x.get("reasons") or []))
+        notes = [f"- {x['id']} ({x['label']}): " + (x.get("error") or _first_reasons(x.get("reasons") or []))
                  for r in summary["runs"] if r["strategy"] == s for x in r["solutions"] if not x.get("certified")]
         if notes:
             lines += ["", "Not certified:"] + notes
