@@ -70,6 +70,17 @@ class _TooManyEvaluations(Exception):
     pass
 
 
+def _counted(rhs, max_nfev):
+    count = [0]
+
+    def fun(t, x):
+        count[0] += 1
+        if count[0] > max_nfev:
+            raise _TooManyEvaluations
+        return rhs(t, x)
+    return fun
+
+
 def propagate_adaptive(rhs: Callable, x0, t_span, method="DOP853", rtol=1e-9, atol=None,
                        events: list[Event] | None = None, outputs: Callable | None = None,
                        max_step=np.inf, max_nfev: int | None = None) -> AdaptiveResult:
@@ -90,15 +101,7 @@ def propagate_adaptive(rhs: Callable, x0, t_span, method="DOP853", rtol=1e-9, at
         f.terminal = e.terminal
         f.direction = e.direction
         ev_funcs.append(f)
-    fun = rhs
-    if max_nfev is not None:
-        count = [0]
-
-        def fun(t, x):
-            count[0] += 1
-            if count[0] > max_nfev:
-                raise _TooManyEvaluations
-            return rhs(t, x)
+    fun = rhs if max_nfev is None else _counted(rhs, max_nfev)
     try:
         with np.errstate(all="ignore"):
             sol = solve_ivp(fun, t_span, x0, method=method, rtol=rtol,

@@ -10,26 +10,25 @@ from __future__ import annotations
 
 import difflib
 import hashlib
-import importlib
 import json
 import os
-import sys
 
 import numpy as np
 
 from mdo.errors import InputError
+from mdo.optimize.options import PRESETS as AIDEA_PRESETS
+from mdo.propagation.tableau import TABLEAUX
+from mdo.study.ode_meta import ODEMeta, import_ode, in_domain, ode_meta
 from mdo.study.quantities import QuantityError, parse_quantity
 from mdo.study.spec import (AIDEAStudy, CertificationStudy, Constraint, HeuristicStudy, NLPStudy,
                             Objective, OutputsStudy, PhaseLawStudy, PhaseStudy, RandomStudy, Study,
                             VarBounds)
-from mdo.study.yamlio import (REQUIRED, Context, Section, StudyError, boolean, integer, load_study_yaml, number, quantity,
+from mdo.study.yamlio import (REQUIRED, Context, Section, boolean, integer, load_study_yaml, number, quantity,
                               text)
-
-from mdo.propagation.tableau import TABLEAUX
 from mdo.transcription.controls import METHODS as INTERPS
 
 METHODS = tuple(TABLEAUX)
-PRESETS = ("maddock2018", "reference", "mp-aidea")
+PRESETS = tuple(AIDEA_PRESETS)
 CERT_METHODS = ("DOP853", "RK45")
 FIGURE_FORMATS = ("png", "svg", "pdf")
 
@@ -98,94 +97,6 @@ def _study(root: Section, path: str) -> Study:
     return study
 
 
-# --- the ODE ------------------------------------------------------------------------------------------
-class _ODEMeta:
-    def __init__(self, cls, options):
-        from mdo.propagation.fast_ode import FastODE
-
-        ev = FastODE(cls, options, 1)
-        self.inputs = {k: m["units"] for k, m in ev.input_meta.items()}
-        self.outputs = {k: m["units"] for k, m in ev.output_meta.items() if "." not in k}
-        self._out_meta = ev.output_meta
-        self.rates = ev.state_rate_sources()
-        self.states: dict[str, str | None] = {}  # the phase's states, filled as they are read
-        self.domain = dict(getattr(cls, "input_domain", {}) or {})
-
-    def __copy__(self):
-        new = object.__new__(_ODEMeta)
-        new.__dict__.update(self.__dict__)
-        new.states = {}
-        return new
-
-    def state_units(self, name):
-        """Units of a state: the ODE input's, else those its rate source declares (as the transcription does)."""
-        from mdo.transcription.numerics import _rate_units
-
-        if name in self.inputs:
-            return self.inputs[name]
-        if name in self.rates:
-            return _rate_units(self._out_meta[self.rates[name]])
-        return None
-
-    def units(self, name):
-        if name in self.states:
-            return self.states[name]
-        return self.inputs[name] if name in self.inputs else self.outputs.get(name)
-
-    def knows(self, name):
-        return name in self.states or name in self.inputs or name in self.outputs
-
-
-_META_CACHE: dict = {}
-
-
-def _ode_meta(cls, options) -> "_ODEMeta":
-    """The ODE's variables and units, set up once per (class, options) in a process (a study is often read
-    many times: by each worker, by `mdo report`); each study gets its own copy for its states."""
-    import copy
-
-    key = (cls, repr(sorted(options.items())))
-    if key not in _META_CACHE:
-        _META_CACHE[key] = _ODEMeta(cls, options)
-    return copy.copy(_META_CACHE[key])
-
-
-def _import_ode(sec: Section, key: str, raw: str):
-    if not isinstance(raw, str) or raw.count(":") != 1:
-        raise sec.error(key, f"an import path 'package.module:Class' expected, found {raw!r}")
-    mod, _, cls = raw.partition(":")
-    # an ODE module that sits next to its study imports without setting PYTHONPATH
-    here = os.path.dirname(os.path.abspath(sec.ctx.file))
-    if here not in sys.path:
-        sys.path.append(here)
-    try:
-        module = importlib.import_module(mod)
-    except ImportError as err:
-        raise sec.error(key, f"the ODE module {mod!r} does not import: {err}") from None
-    except Exception as err:  # the module is there but raises while it is imported
-        raise sec.error(key, f"the ODE module {mod!r} does not import: {type(err).__name__}: {err}") from None
-    obj = getattr(module, cls, None)
-    if obj is None:
-        raise sec.error(key, f"module {mod!r} has no {cls!r}")
-    from openmdao.core.system import System
-
-    if not (isinstance(obj, type) and issubclass(obj, System)):
-        raise sec.error(key, f"{raw!r} is not an OpenMDAO Group or Component class (found a "
-                             f"{type(obj).__name__})")
-    return obj
-
-
-def _in_domain(sec, key, meta: _ODEMeta, name, value, what):
-    lo, hi = meta.domain.get(name, (None, None))
-    if value is None:
-        return
-    if (lo is not None and value < lo) or (hi is not None and value > hi):
-        rng = f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
-        units = f" {meta.units(name)}" if meta.units(name) else ""
-        raise sec.error(key, f"{what} {value:g}{units} of {name!r} is physically impossible for the model: its "
-                             f"domain is {rng}")
-
-
 def _ordered(sec: Section, lo, hi, units):
     if lo is not None and hi is not None and lo > hi:
         u = f" {units}" if units else ""
@@ -201,18 +112,18 @@ def _bounds(sec: Section, name: str, units, meta, *, ref_default=1.0, defect_ref
     sec.done()
     _ordered(sec, lo, hi, units)
     if meta is not None:
-        _in_domain(sec, "lower", meta, name, lo, "lower bound")
-        _in_domain(sec, "upper", meta, name, hi, "upper bound")
+        in_domain(sec, "lower", meta, name, lo, "lower bound")
+        in_domain(sec, "upper", meta, name, hi, "upper bound")
     return VarBounds(name, units, lo, hi, ref, dref)
 
 
 def _phase(pn: str, sec: Section, raw_params: dict):
-    cls = sec.take("ode", _import_ode)
+    cls = sec.take("ode", import_ode)
     opts_sec = sec.sub("ode_options")
     options = dict(opts_sec.data)
     opts_sec.used = set(options)
     try:
-        meta = _ode_meta(cls, options)
+        meta = ode_meta(cls, options)
     except InputError as err:
         msg = str(err)
         if err.key and msg.startswith(f"key {err.key}: "):
@@ -296,7 +207,7 @@ def _culprit(phase_path: tuple, options: dict, err: Exception) -> tuple:
     return phase_path + ("ode",)
 
 
-def _constraint(sec: Section, name, meta: _ODEMeta, enforce=False, loc=None, equals=False):
+def _constraint(sec: Section, name, meta: ODEMeta, enforce=False, loc=None, equals=False):
     if not meta.knows(name):
         raise sec.error(None, f"{name!r} is neither an input nor an output of the ODE; outputs are "
                               f"{sorted(meta.outputs)}")
@@ -323,7 +234,7 @@ def _parameters(sec: Section, raw: dict, phases, metas):
         meta = metas[users[0]]
         units = meta.inputs[p]
         v = quantity(units)(sec, p, value)
-        _in_domain(sec, p, meta, p, v, "value")
+        in_domain(sec, p, meta, p, v, "value")
         out[p] = (v, units)
     return out
 
@@ -333,7 +244,7 @@ def _initial(sec: Section, first: PhaseStudy, metas):
     out = {}
     for s in first.states:
         out[s.name] = sec.take(s.name, quantity(s.units))
-        _in_domain(sec, s.name, meta, s.name, out[s.name], "initial value")
+        in_domain(sec, s.name, meta, s.name, out[s.name], "initial value")
         # the first state is fixed: outside its own bounds no solution can exist
         _within(sec, s.name, out[s.name], s, f"the initial value of {s.name!r}", first.name)
     sec.done()
@@ -414,15 +325,15 @@ def _heuristic(sec: Section, phases, metas):
                 rate = lsec.take("rate", quantity(f"{c.units}/s" if c.units else "1/s"))
                 lsec.done()
                 ctl[c.name] = (v0, rate)
-                _in_domain(csec, c.name, meta, c.name, v0, "control-law value")
+                in_domain(csec, c.name, meta, c.name, v0, "control-law value")
             else:
                 ctl[c.name] = quantity(c.units)(csec, c.name, raw)
-                _in_domain(csec, c.name, meta, c.name, ctl[c.name], "control-law value")
+                in_domain(csec, c.name, meta, c.name, ctl[c.name], "control-law value")
         csec.done()
         maxd = law.take("max_duration", quantity("s", 0.0, strict_lower=True))
         for c, v in ctl.items():
             if isinstance(v, tuple):
-                _in_domain(csec, c, meta, c, v[0] + v[1] * maxd, f"control-law value at max_duration ({maxd:g} s)")
+                in_domain(csec, c, meta, c, v[0] + v[1] * maxd, f"control-law value at max_duration ({maxd:g} s)")
         stops = []
         ssec = law.sub("stop_when")
         for var, cond in ssec.data.items():
