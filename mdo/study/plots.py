@@ -199,18 +199,19 @@ def _objectives_figure(plt, d, summary, study, fmt):
     for i, r in enumerate(runs):
         for sol in r["solutions"]:
             v = sol.get("objective_refined")
-            if v is None:
+            # an NLP that diverged has no meaningful objective (it can be off by orders of magnitude)
+            if v is None or not sol.get("success"):
                 continue
             ok = bool(sol.get("certified"))
             ax.plot(i, v, "o" if ok else "x", color="C0" if ok else "C3", ms=5)
         xs.append(i)
         labels.append(r["run"])
     ax.plot([], [], "o", color="C0", label="certified")
-    ax.plot([], [], "x", color="C3", label="not certified")
+    ax.plot([], [], "x", color="C3", label="NLP converged, not certified")
     ax.set_xticks(xs)
     ax.set_xticklabels(labels, rotation=70, fontsize=7)
     ax.set_ylabel(f"{study.objective.label} ({study.objective.units or ''})")
-    ax.set_title("refined objective of every converged first guess", fontsize=10)
+    ax.set_title("refined objective of every first guess the NLP converged", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
