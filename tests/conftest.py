@@ -13,6 +13,14 @@ import pytest
 # of the working tree (a subprocess a test starts inherits this too)
 os.environ.setdefault("OPENMDAO_WORKDIR", tempfile.mkdtemp(prefix="mdo-tests-openmdao-"))
 
+try:  # hypothesis keeps no example database in the working tree
+    from hypothesis import settings
+
+    settings.register_profile("mdo", database=None)
+    settings.load_profile("mdo")
+except ImportError:
+    pass
+
 
 @pytest.fixture(scope="module")
 def fmu3():
