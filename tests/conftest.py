@@ -13,11 +13,10 @@ import pytest
 # of the working tree (a subprocess a test starts inherits this too)
 os.environ.setdefault("OPENMDAO_WORKDIR", tempfile.mkdtemp(prefix="mdo-tests-openmdao-"))
 
-try:  # hypothesis keeps no example database in the working tree
-    from hypothesis import settings
+try:  # hypothesis keeps its example database and caches out of the working tree as well
+    from hypothesis.configuration import set_hypothesis_home_dir
 
-    settings.register_profile("mdo", database=None)
-    settings.load_profile("mdo")
+    set_hypothesis_home_dir(tempfile.mkdtemp(prefix="mdo-tests-hypothesis-"))
 except ImportError:
     pass
 
