@@ -70,6 +70,29 @@ class FixedStepPlan:
         return self.steps * (s - 1) if self.fsal else self.steps * s
 
 
+def _setup(x0, dt, plan, t0):
+    """What both stepping loops form once per call: the state, the stage coefficients times h, the
+    stage times, the stage and scratch buffers, and the record (its first point filled)."""
+    x = np.array(x0, dtype=float, copy=True)
+    nx, nb = x.shape
+    dt = np.asarray(dt, dtype=float)
+    if dt.shape != (nb,):
+        dt = np.broadcast_to(dt, (nb,))
+    t0 = np.asarray(t0, dtype=float)
+    h = dt / plan.steps
+    # The stage coefficients times h, formed once per call rather than at every stage; the
+    # products and sums of the loops are the same floating-point operations in the same order as
+    # x + sum_j (a_ij h) k_j, so the result does not depend on this arrangement.
+    ah = [[(j, aij * h) for j, aij in row] for row in plan._a_nz]
+    bh = [(j, bj * h) for j, bj in plan._b_nz]
+    times = t0 + plan.tau[:, None] * dt[None, :]  # (len(tau), B)
+    kr = list(np.empty((plan.tableau.stages, nx, nb)))  # row views made once, not at every stage
+    rec = np.empty((nx, len(plan.record), nb))
+    if 0 in plan._rec_pos:
+        rec[:, plan._rec_pos[0]] = x
+    return x, ah, bh, times, kr, np.empty((nx, nb)), np.empty((nx, nb)), rec
+
+
 def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPlan,
                     u: np.ndarray | None = None, t0: np.ndarray | float = 0.0, rates: np.ndarray | None = None,
                     flown: np.ndarray | None = None, domain: Callable | None = None):
@@ -95,29 +118,11 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
     """
     if flown is not None:
         return _propagate_stopping(rhs, x0, dt, plan, u, t0, rates, flown, domain)
-    x = np.array(x0, dtype=float, copy=True)
+    x, ah, bh, times, kr, xs, tmp, rec = _setup(x0, dt, plan, t0)
     nx, nb = x.shape
-    dt = np.asarray(dt, dtype=float)
-    if dt.shape != (nb,):
-        dt = np.broadcast_to(dt, (nb,))
-    t0 = np.asarray(t0, dtype=float)
     steps = plan.steps
-    h = dt / steps
     s = plan.tableau.stages
-    # The stage coefficients times h, formed once per call rather than at every stage; the
-    # products and sums below are the same floating-point operations in the same order as
-    # x + sum_j (a_ij h) k_j, so the result does not depend on this arrangement.
-    ah = [[(j, aij * h) for j, aij in row] for row in plan._a_nz]
-    bh = [(j, bj * h) for j, bj in plan._b_nz]
-    times = t0 + plan.tau[:, None] * dt[None, :]  # (len(tau), B)
-    k = np.empty((s, nx, nb))
-    kr = list(k)  # row views made once, not at every stage
-    xs = np.empty((nx, nb))
-    tmp = np.empty((nx, nb))
-    rec = np.empty((nx, len(plan.record), nb))
     rec_pos = plan._rec_pos
-    if 0 in rec_pos:
-        rec[:, rec_pos[0]] = x
     fsal = plan.fsal
     multiply, add = np.multiply, np.add
     stage_list = plan._stage_list
@@ -195,26 +200,11 @@ def _propagate_stopping(rhs, x0, dt, plan, u, t0, rates, flown, domain):
     zero after every evaluation, so its stages are evaluated at its stop state (inside the
     domain: no non-finite values, which would send a compiled kernel to its general fallback).
     """
-    x = np.array(x0, dtype=float, copy=True)
+    x, ah, bh, times, kr, xs, tmp, rec = _setup(x0, dt, plan, t0)
     nx, nb = x.shape
-    dt = np.asarray(dt, dtype=float)
-    if dt.shape != (nb,):
-        dt = np.broadcast_to(dt, (nb,))
-    t0 = np.asarray(t0, dtype=float)
     steps = plan.steps
-    h = dt / steps
     s = plan.tableau.stages
-    ah = [[(j, aij * h) for j, aij in row] for row in plan._a_nz]
-    bh = [(j, bj * h) for j, bj in plan._b_nz]
-    times = t0 + plan.tau[:, None] * dt[None, :]
-    k = np.empty((s, nx, nb))
-    kr = list(k)
-    xs = np.empty((nx, nb))
-    tmp = np.empty((nx, nb))
-    rec = np.empty((nx, len(plan.record), nb))
     rec_pos = plan._rec_pos
-    if 0 in rec_pos:
-        rec[:, rec_pos[0]] = x
     fsal = plan.fsal
     multiply, add = np.multiply, np.add
     stage_list = plan._stage_list
