@@ -65,3 +65,31 @@ def jacobian_error(pairs: dict) -> float:
 def partials_error(data: dict) -> float:
     """jacobian_error over every component of a check_partials result."""
     return max((jacobian_error(pairs) for pairs in data.values()), default=0.0)
+
+
+class Bowl(om.ExplicitComponent):
+    """f = (x - 3)^2 + (y + 1)^2 and g = x + y, undefined (AnalysisError) for x > `edge`: a model whose
+    domain a gradient driver's trial steps cross."""
+
+    edge = 4.0
+
+    def setup(self):
+        self.add_input("x", 0.0)
+        self.add_input("y", 0.0)
+        self.add_output("f")
+        self.add_output("g")
+        self.declare_partials("f", ["x", "y"])
+        self.declare_partials("g", ["x", "y"], val=1.0)
+        self.trials = []
+
+    def compute(self, inputs, outputs):
+        x, y = inputs["x"][0], inputs["y"][0]
+        self.trials.append(x)
+        if x > self.edge:
+            raise om.AnalysisError(f"x = {x} is outside the model's domain")
+        outputs["f"] = (x - 3.0) ** 2 + (y + 1.0) ** 2
+        outputs["g"] = x + y
+
+    def compute_partials(self, inputs, J):
+        J["f", "x"] = 2.0 * (inputs["x"][0] - 3.0)
+        J["f", "y"] = 2.0 * (inputs["y"][0] + 1.0)

@@ -2,33 +2,15 @@
 import openmdao.api as om
 import pytest
 
+from helpers import Bowl as BaseBowl
 from mdo.optimize.gradient import BackoffScipyDriver
 
 
-class Bowl(om.ExplicitComponent):
-    """f = (x - 3)^2 + (y + 1)^2, undefined (AnalysisError) for x > 4: SLSQP's first step from
-    x = 0 (a unit-Hessian Newton step, to x = 6) lands in the undefined region."""
+class Bowl(BaseBowl):
+    """Undefined for x > 4: SLSQP's first step from x = 0 (a unit-Hessian Newton step, to x = 6) lands in
+    the undefined region."""
 
-    def setup(self):
-        self.add_input("x", 0.0)
-        self.add_input("y", 0.0)
-        self.add_output("f")
-        self.add_output("g")
-        self.declare_partials("f", ["x", "y"])
-        self.declare_partials("g", ["x", "y"], val=1.0)
-        self.trials = []
-
-    def compute(self, inputs, outputs):
-        x, y = inputs["x"][0], inputs["y"][0]
-        self.trials.append(x)
-        if x > 4.0:
-            raise om.AnalysisError(f"x = {x} is outside the model's domain")
-        outputs["f"] = (x - 3.0) ** 2 + (y + 1.0) ** 2
-        outputs["g"] = x + y
-
-    def compute_partials(self, inputs, J):
-        J["f", "x"] = 2.0 * (inputs["x"][0] - 3.0)
-        J["f", "y"] = 2.0 * (inputs["y"][0] + 1.0)
+    edge = 4.0
 
 
 def build(driver):

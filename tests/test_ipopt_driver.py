@@ -16,6 +16,7 @@ from scipy.optimize import minimize
 
 pytest.importorskip("cyipopt", reason="the 'ipopt' extra (cyipopt-wheels) is not installed")
 
+from helpers import Bowl as BaseBowl  # noqa: E402
 from mdo.errors import InputError  # noqa: E402
 from mdo.optimize.ipopt import IpoptDriver  # noqa: E402
 
@@ -209,30 +210,11 @@ def test_sellar():
     assert p.get_val("x")[0] == pytest.approx(0.0, abs=1e-6)
 
 
-class Bowl(om.ExplicitComponent):
-    """f = (x - 3)^2 + (y + 1)^2, undefined (AnalysisError) for x > 3.5; the optimum under x + y <= 1.5 is
-    (2.75, -1.25), close to the edge of the domain, so IPOPT's steps cross it."""
+class Bowl(BaseBowl):
+    """Undefined for x > 3.5; the optimum under x + y <= 1.5 is (2.75, -1.25), close to the edge of the
+    domain, so IPOPT's steps cross it."""
 
-    def setup(self):
-        self.add_input("x", 0.0)
-        self.add_input("y", 0.0)
-        self.add_output("f")
-        self.add_output("g")
-        self.declare_partials("f", ["x", "y"])
-        self.declare_partials("g", ["x", "y"], val=1.0)
-        self.trials = []
-
-    def compute(self, inputs, outputs):
-        x, y = inputs["x"][0], inputs["y"][0]
-        self.trials.append(x)
-        if x > 3.5:
-            raise om.AnalysisError(f"x = {x} is outside the model's domain")
-        outputs["f"] = (x - 3.0) ** 2 + (y + 1.0) ** 2
-        outputs["g"] = x + y
-
-    def compute_partials(self, inputs, J):
-        J["f", "x"] = 2.0 * (inputs["x"][0] - 3.0)
-        J["f", "y"] = 2.0 * (inputs["y"][0] + 1.0)
+    edge = 3.5
 
 
 def bowl_problem(driver, comp=Bowl):
