@@ -59,7 +59,7 @@ from disciplines.common import NodeComponent, declare_preset_options, node_array
 from disciplines.environment import G0
 from mdo.errors import InputError
 from mdo.fmu import FMUComponent
-from mdo.fmu_build import engine_fmu_path
+from mdo.fmu.build import engine_fmu_path
 from mdo.jit import PointKernel, jitable
 
 #: SABRE-like calibrated surrogate (docs/physics.md); the agreed interface default.

@@ -14,7 +14,7 @@ import openmdao.api as om
 from openmdao.utils.om_warnings import OpenMDAOWarning
 
 from mdo.fmu import FMUComponent
-from mdo.fmu_build import engine_fmu_path
+from mdo.fmu.build import engine_fmu_path
 
 warnings.filterwarnings("ignore", category=OpenMDAOWarning)  # OpenMDAO's notices about its internals
 

@@ -29,14 +29,14 @@ def _add_fmu_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _fmu_build(args: argparse.Namespace) -> int:
-    from mdo.fmu_build import build_all, build_dir
+    from mdo.fmu.build import build_all, build_dir
 
     if not args.sources:
         build_all(force=args.force)
         return 0
     for src in args.sources:
         for path in build_dir(src, args.out, force=args.force):
-            logging.getLogger("mdo.fmu_build").info("FMU ready: %s", path)
+            logging.getLogger("mdo.fmu.build").info("FMU ready: %s", path)
     return 0
 
 

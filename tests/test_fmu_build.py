@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from fmpy.validation import validate_fmu
 
-from mdo import fmu_build
+from mdo.fmu import build as fmu_build
 from mdo.errors import FMUError, InputError
 from mdo.fmu import describe_fmu
 

@@ -76,7 +76,7 @@ def test_outputs_equal_numpy_oracle(version, interface, fmu3, fmu2):
     comp = FMUComponent(fmu=str(fmu3 if version == "3.0" else fmu2), num_nodes=h.size, interface=interface,
                         variables=RENAME)
     prob = run(comp, dict(h=h, mach=m, throttle=t))
-    assert comp._fmu.kind == interface and comp._fmu.array_mode == (version == "3.0")
+    assert comp.instance.kind == interface and comp.instance.array_mode == (version == "3.0")
     ref, _ = engine(h, m, t)
     for name, r in zip(OUTS, ref):
         np.testing.assert_allclose(prob.get_val(name), r, rtol=1e-12, atol=1e-300, err_msg=name)
@@ -100,7 +100,7 @@ def test_airbreathing_engine_is_the_fmu_and_matches_oracle(version):
     prob = run(AirbreathingEngine(nn, fmi_version=version, preset="baseline", k_tau=0.3), dict(h=h, mach=m, throttle=t))
     ref = run(NumpyEngine(nn, preset="baseline", k_tau=0.3), dict(h=h, mach=m, throttle=t))
     comp = prob.model.c
-    assert isinstance(comp, FMUComponent) and comp._fmu.version == int(version[0])
+    assert isinstance(comp, FMUComponent) and comp.instance.version == int(version[0])
     for name in OUTS:
         np.testing.assert_allclose(prob.get_val(name), ref.get_val(name), rtol=1e-12, atol=1e-300)
     # the engine scale reaches the FMU as a parameter
@@ -295,7 +295,7 @@ def test_finite_difference_fallback_matches_derivatives(version, fmu3, fmu2):
     vals = dict(h=rng.uniform(3e3, 30e3, nn), mach=rng.uniform(1, 6, nn), throttle=rng.uniform(0.8, 1, nn))
     exact = run(FMUComponent(fmu=path, num_nodes=nn, variables=RENAME), vals)
     approx = run(FMUComponent(fmu=path, num_nodes=nn, variables=RENAME, use_directional_derivatives=False), vals)
-    assert not approx.model.c._fmu.provides_dd
+    assert not approx.model.c.instance.provides_dd
     Je = exact.compute_totals(of=list(OUTS), wrt=list(INS))
     Ja = approx.compute_totals(of=list(OUTS), wrt=list(INS))
     for key in Je:
@@ -304,8 +304,8 @@ def test_finite_difference_fallback_matches_derivatives(version, fmu3, fmu2):
     # colored: once the sparsity is known, a Jacobian costs a few evaluations, not 2 per column
     comp = approx.model.c
     calls = []
-    original = comp._fmu.evaluate
-    comp._fmu.evaluate = lambda: (calls.append(1), original())[1]
+    original = comp.instance.evaluate
+    comp.instance.evaluate = lambda: (calls.append(1), original())[1]
     approx.set_val("mach", vals["mach"] * 1.01)
     approx.run_model()
     calls.clear()
@@ -322,7 +322,7 @@ def test_ode_group_with_the_fmu_passes_check_partials_and_totals():
     prob.model.add_subsystem("ode", SpaceplaneODE(num_nodes=nn, mode="airbreathing"), promotes=["*"])
     prob.setup(force_alloc_complex=True)
     engine_comp = next(s for s in prob.model.system_iter(recurse=True, typ=FMUComponent))
-    assert engine_comp._fmu.array_mode
+    assert engine_comp.instance.array_mode
     r_e = 6378137.0
     prob.set_val("r", r_e + rng.uniform(6e3, 25e3, nn))
     prob.set_val("v", rng.uniform(400, 1000, nn))
@@ -358,7 +358,7 @@ def test_vanderpol_cs_only_against_solve_ivp(vdp_fmu, mu, u):
     prob = om.Problem(reports=False)
     prob.model.add_subsystem("vdp", comp, promotes=["*"])
     prob.setup()
-    assert comp._fmu.kind == "CS" and not comp._fmu.provides_dd
+    assert comp.instance.kind == "CS" and not comp.instance.provides_dd
     prob.set_val("u", u)
     xs = []
     for _ in range(steps):
@@ -372,7 +372,7 @@ def test_vanderpol_cs_only_against_solve_ivp(vdp_fmu, mu, u):
     t_eval = dt * np.arange(1, steps + 1)
     sol = solve_ivp(rhs, (0, t_eval[-1]), [2.0, 0.0], t_eval=t_eval, rtol=1e-11, atol=1e-12, method="DOP853")
     np.testing.assert_allclose(xs, sol.y.T, atol=1e-7)
-    assert comp._fmu.time == pytest.approx(t_eval[-1])
+    assert comp.instance.time == pytest.approx(t_eval[-1])
     prob.cleanup()
 
 
@@ -537,7 +537,7 @@ def test_scalar_fmi3_fmu_node_by_node(scalar3_fmu, interface):
     x_km = np.linspace(-1e-3, 2e-3, nn)
     y = np.linspace(0.5, 3.0, nn)
     prob = run(comp, dict(x_km=x_km, y=y, k=0.7))
-    assert comp._fmu.version == 3 and not comp._fmu.array_mode and comp._fmu.kind == interface
+    assert comp.instance.version == 3 and not comp.instance.array_mode and comp.instance.kind == interface
     x = x_km * 1e3  # the FMU works in metres
     np.testing.assert_allclose(prob.get_val("z"), x * x * y + 0.7 * np.sin(x), rtol=1e-14, atol=1e-15)
     np.testing.assert_allclose(prob.get_val("w"), np.sqrt(y), rtol=1e-15)

@@ -15,7 +15,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi3 import FMU3Model
 
 from engine_oracle import engine
-from mdo import fmu as fmu_mod
+from mdo.fmu import fast as fmu_mod
 from mdo.errors import FMUError
 from mdo.fmu import FMUComponent, FMUOutputError
 
@@ -39,14 +39,10 @@ def _inputs(rng, nn):
 
 
 def _general(comp, inputs):
-    """The same component's general compute path (the fast one switched off for one call)."""
-    fast, comp._fast = comp._fast, None
-    try:
-        out = {}
-        comp.compute(inputs, out)
-        return out
-    finally:
-        comp._fast = fast
+    """The same component's general compute path."""
+    out = {}
+    comp.compute_general(inputs, out)
+    return out
 
 
 def _fmpy_reference(path, inputs, nn):
@@ -80,7 +76,7 @@ def test_fast_path_equals_general_path_and_fmpy_bit_for_bit(fmu3, interface):
     rng = np.random.default_rng(7)
     for nn in (1, 20, 100):
         prob, comp = _component(fmu3, nn, interface=interface)
-        assert comp._fast is not None and comp._fmu.kind == interface
+        assert comp.fast_compute is not None and comp.instance.kind == interface
         for _ in range(3):
             ins = _inputs(rng, nn)
             fast = {}
@@ -105,7 +101,7 @@ def test_fmi2_node_loop_equals_fmpy_bit_for_bit(fmu2, interface):
     rng = np.random.default_rng(17)
     nn = 9
     prob, comp = _component(fmu2, nn, interface=interface)
-    assert comp._fast is None and not comp._fmu.array_mode
+    assert comp.fast_compute is None and not comp.instance.array_mode
     ins = _inputs(rng, nn)
     out = {}
     comp.compute(ins, out)
@@ -168,9 +164,9 @@ def test_fast_path_only_where_it_applies(fmu3, fmu2):
         prob = om.Problem(reports=False)
         prob.model.add_subsystem("c", comp)
         prob.setup()
-        assert (comp._fast is not None) == expected, kw
+        assert (comp.fast_compute is not None) == expected, kw
         prob.cleanup()
-        assert comp._fast is None  # a closed instance is never called again
+        assert comp.fast_compute is None  # a closed instance is never called again
 
 
 def test_outputs_kept_by_the_caller_are_never_overwritten(fmu3):
@@ -225,7 +221,7 @@ def test_output_memory_is_reused_when_nobody_holds_it(fmu3):
     rng = np.random.default_rng(13)
     nn = 8
     prob, comp = _component(fmu3, nn)
-    ring = comp._fast.__globals__["ring"]
+    ring = comp.fast_compute.ring
     out = {}
     for _ in range(200):
         comp.compute(_inputs(rng, nn), out)
@@ -249,7 +245,7 @@ def test_without_exact_reference_counts_every_output_is_a_copy(fmu3, monkeypatch
     rng = np.random.default_rng(14)
     nn = 20
     prob, comp = _component(fmu3, nn)
-    assert comp._fast.__globals__["ring"] == ()
+    assert comp.fast_compute.ring == ()
     kept = []
     for _ in range(4):
         ins, out = _inputs(rng, nn), {}
@@ -266,7 +262,7 @@ def test_without_exact_reference_counts_every_output_is_a_copy(fmu3, monkeypatch
 
 def test_error_status_on_the_fast_path_names_the_fmu(fmu3):
     prob, comp = _component(fmu3, 4)
-    comp._fmu.fmu.terminate()  # the FMU now refuses inputs
+    comp.instance.fmu.terminate()  # the FMU now refuses inputs
     with pytest.raises(FMUError, match=r"engine_surrogate\.fmu.*fmi3SetFloat64 returned Error.*FMU log: .*"
                                        r"inputs cannot be set"):
         comp.compute(_inputs(np.random.default_rng(0), 4), {})
@@ -278,7 +274,7 @@ def test_nan_scan_finds_a_nan_anywhere(fmu3):
     is found, and from finite inputs it is the FMU's failure."""
     nn = 20
     prob, comp = _component(fmu3, nn)
-    f = comp._fmu
+    f = comp.instance
     f.in_buf[...] = 1.0
     for k in range(f.n_out):
         for j in range(nn):
@@ -353,10 +349,10 @@ def test_fast_path_survives_pickling(fmu3):
     before = {}
     comp.compute(ins, before)
     copy = pickle.loads(pickle.dumps(comp))
-    assert copy._fast is not None and copy._fast is not comp._fast
+    assert copy.fast_compute is not None and copy.fast_compute is not comp.fast_compute
     after = {}
     copy.compute(ins, after)
     for name in OUTS:
         assert np.array_equal(before[name], after[name])
-    copy._close_fmu()
+    copy.close_instance()
     prob.cleanup()

@@ -37,11 +37,11 @@ def test_no_stale_folders_after_100_setup_cleanup_cycles(fmu3, fmu2, private_tmp
 def test_setup_again_replaces_the_instance(fmu3, private_tmp):
     prob = _problem(fmu3)
     prob.setup()
-    first = prob.model.c._fmu
+    first = prob.model.c.instance
     first_dir = first.unzip_dir
     prob.setup()
     prob.run_model()
-    assert prob.model.c._fmu is not first
+    assert prob.model.c.instance is not first
     assert not (private_tmp / first_dir).exists()
     assert len(list(private_tmp.iterdir())) == 1
     np.testing.assert_allclose(prob.get_val("thrust"), engine(5000.0, 1.25, 1.0)[0][0], rtol=1e-12)
@@ -104,7 +104,7 @@ def test_pickle_round_trip_after_setup(which, request):
     prob.final_setup()
     comp = prob.model.c
     clone = pickle.loads(pickle.dumps(comp))
-    assert clone._fmu is not comp._fmu and clone._fmu.unzip_dir != comp._fmu.unzip_dir
+    assert clone.instance is not comp.instance and clone.instance.unzip_dir != comp.instance.unzip_dir
     ins = {"h": np.array([3e3, 8e3, 15e3, 25e3]), "mach": np.array([1.0, 2.0, 3.5, 5.0]), "throttle": np.ones(4)}
     out = {}
     clone.compute(ins, out)
@@ -159,11 +159,11 @@ def test_forked_child_exit_leaves_the_parent_instance_alone(fmu3, private_tmp):
     prob = _problem(fmu3, 2)
     prob.setup()
     prob.run_model()
-    folder = prob.model.c._fmu.unzip_dir
+    folder = prob.model.c.instance.unzip_dir
     pid = os.fork()
     if pid == 0:  # child: exit through the normal path, which runs the exit hooks
         try:
-            prob.model.c._fmu.close()
+            prob.model.c.instance.close()
         finally:
             os._exit(0)
     os.waitpid(pid, 0)
