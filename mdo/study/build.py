@@ -17,7 +17,11 @@ from mdo.transcription.trajectory import Trajectory
 MODES = ("multiple", "single")
 
 
-def build_phase(study: Study, ph: PhaseStudy, first: bool, steps: int | None = None) -> Phase:
+def build_phase(study: Study, ph: PhaseStudy, first: bool, steps: int | None = None,
+                fed: dict | None = None) -> Phase:
+    """fed: {parameter: (value, units)} the vehicle group feeds (values at the start design): parameters
+    with derivatives, as they move with the design variables."""
+    fed = fed or {}
     steps = ph.steps_per_segment if steps is None else steps
     npath = ph.path_points if steps == ph.steps_per_segment else _path_points(ph, steps)
     phase = Phase(ph.ode_class, ph.ode_options, num_segments=ph.segments, num_control_nodes=ph.control_nodes,
@@ -31,6 +35,10 @@ def build_phase(study: Study, ph: PhaseStudy, first: bool, steps: int | None = N
     d = ph.duration
     phase.set_duration_bounds(d.lower, d.upper, ref=d.ref)
     for p in ph.parameters:
+        if p in fed:
+            value, units = fed[p]
+            phase.add_parameter(p, value, units=units, derivs=bool(study.vehicle.design_variables))
+            continue
         value, units = study.parameters[p]
         phase.add_parameter(p, value, units=units)
     for c in ph.path_constraints:
@@ -57,15 +65,25 @@ def grown_steps(study: Study, steps: tuple[int, ...], growth: float) -> tuple[in
 
 
 def build_trajectory(study: Study, mode: str = "multiple", steps: tuple[int, ...] | None = None) -> Trajectory:
-    traj = Trajectory(transcription=mode, bounds_as_constraints=study.bounds_as_constraints)
+    """The study's Trajectory; with a vehicle group, a VehicleTrajectory (mdo.study.codesign) that feeds it."""
+    o = study.objective
+    kw = dict(transcription=mode, bounds_as_constraints=study.bounds_as_constraints)
+    fed, extra = {}, {}
+    if study.vehicle is not None:
+        from mdo.study.codesign import VehicleTrajectory, start_parameters
+
+        traj = VehicleTrajectory(study.vehicle, **kw)
+        fed = start_parameters(study.vehicle)
+        extra = dict(vehicle_terms=o.vehicle_terms, payload_lower=o.payload_lower)
+    else:
+        traj = Trajectory(**kw)
     steps = steps or tuple(ph.steps_per_segment for ph in study.phases.values())
     for i, (ph, st) in enumerate(zip(study.phases.values(), steps)):
-        traj.add_phase(ph.name, build_phase(study, ph, i == 0, st))
+        traj.add_phase(ph.name, build_phase(study, ph, i == 0, st, fed))
     for a, b in study.links:
         traj.link_phases(a, b)
-    o = study.objective
     traj.set_objective(o.phase, o.name, loc=o.loc, scale=o.scale, offset=o.offset, ref=o.ref,
-                       time_weight=o.time_weight)
+                       time_weight=o.time_weight, **extra)
     return traj
 
 

@@ -63,7 +63,7 @@ def ode_meta(cls, options) -> "ODEMeta":
     return copy.copy(_META_CACHE[key])
 
 
-def import_ode(sec: Section, key: str, raw: str):
+def import_ode(sec: Section, key: str, raw: str, what: str = "ODE"):
     if not isinstance(raw, str) or raw.count(":") != 1:
         raise sec.error(key, f"an import path 'package.module:Class' expected, found {raw!r}")
     mod, _, cls = raw.partition(":")
@@ -74,9 +74,9 @@ def import_ode(sec: Section, key: str, raw: str):
     try:
         module = importlib.import_module(mod)
     except ImportError as err:
-        raise sec.error(key, f"the ODE module {mod!r} does not import: {err}") from None
+        raise sec.error(key, f"the {what} module {mod!r} does not import: {err}") from None
     except Exception as err:  # the module is there but raises while it is imported
-        raise sec.error(key, f"the ODE module {mod!r} does not import: {type(err).__name__}: {err}") from None
+        raise sec.error(key, f"the {what} module {mod!r} does not import: {type(err).__name__}: {err}") from None
     obj = getattr(module, cls, None)
     if obj is None:
         raise sec.error(key, f"module {mod!r} has no {cls!r}")

@@ -24,12 +24,15 @@ from mdo.transcription.refine import certify, refine
 _log = logging.getLogger(__name__)
 
 
-def refined_objective(study: Study, report, nlp_value: float) -> float:
-    """The objective on the refined (adaptive) trajectory where it is a state at a phase end."""
+def refined_objective(study: Study, report, nlp_value: float, solution: dict | None = None) -> float:
+    """The objective on the refined (adaptive) trajectory where it is a state at a phase end (plus its vehicle
+    terms at the solution's design: the refinement re-flies the trajectory, not the vehicle)."""
     o = study.objective
     final = report.final_state.get(o.phase, {})
     if o.loc == "final" and o.name in final and np.isfinite(final[o.name]):
-        return float(o.scale * final[o.name] + o.offset)
+        vehicle = (solution or {}).get("vehicle", {})
+        terms = sum(w * float(np.ravel(vehicle[k])[0]) for k, w in o.vehicle_terms.items())
+        return float(o.scale * final[o.name] + o.offset + terms)
     return float(nlp_value)
 
 
@@ -101,7 +104,7 @@ def solve_round(study: Study, prob, traj, start: dict, label: str = "solve") -> 
     reasons = certify(report, cert.final_tolerances, cert.max_violation)
     if not res.success:
         reasons = ["the NLP did not converge: " + str(getattr(res, "exit_status", "") or "")] + reasons
-    return {"success": bool(res.success), "objective_nlp": J, "objective_refined": refined_objective(study, report, J),
+    return {"success": bool(res.success), "objective_nlp": J, "objective_refined": refined_objective(study, report, J, sol),
             "model_evals": int(getattr(res, "model_evals", 0) or 0),
             "deriv_evals": int(getattr(res, "deriv_evals", 0) or 0), "nlp_s": t_nlp,
             "final_errors": {f"{ph}.{name}": float(err) for ph, name, _, _, err in report.final_errors},

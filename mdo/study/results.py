@@ -70,7 +70,9 @@ def guess_from_json(d: dict) -> dict:
             "phases": {pn: {part: ({k: np.asarray(v, dtype=float) for k, v in val.items()}
                                    if isinstance(val, dict) else np.asarray(val, dtype=float))
                             for part, val in ph.items()}
-                       for pn, ph in d["phases"].items()}}
+                       for pn, ph in d["phases"].items()},
+            # a co-design solution's design variables and vehicle outputs (mdo.study.codesign)
+            **{k: {n: np.asarray(v, dtype=float) for n, v in d[k].items()} for k in ("design", "vehicle") if k in d}}
 
 
 def write_table_csv(path: str, table: dict) -> None:

@@ -18,6 +18,7 @@ import numpy as np
 from mdo.errors import InputError
 from mdo.optimize.options import PRESETS as AIDEA_PRESETS
 from mdo.propagation.tableau import TABLEAUX
+from mdo.study.design_schema import connect_feeds, phase_parameter_names, read_payload_objective, read_vehicle_group
 from mdo.study.ode_meta import ODEMeta, import_ode, in_domain, ode_meta
 from mdo.study.quantities import QuantityError, parse_quantity
 from mdo.study.spec import (AIDEAStudy, CertificationStudy, Constraint, HeuristicStudy, NLPStudy,
@@ -61,19 +62,22 @@ def _study(root: Section, path: str) -> Study:
     params_sec = vehicle.sub("parameters")
     raw_params = dict(params_sec.data)
     params_sec.used = set(raw_params)
+    vs = read_vehicle_group(vehicle, raw_params)
     vehicle.done()
 
     phases: dict[str, PhaseStudy] = {}
     metas = {}
     for pn, psec in root.items("phases"):
-        phases[pn], metas[pn] = _phase(pn, psec, raw_params)
+        phases[pn], metas[pn] = _phase(pn, psec, phase_parameter_names(raw_params, vs))
     if not phases:
         raise root.error("phases", "at least one phase expected")
-    parameters = _parameters(params_sec, raw_params, phases, metas)
+    parameters = _parameters(params_sec, raw_params, phases, metas, vs)
+    connect_feeds(vs, phases, metas)
     initial = _initial(root.sub("initial", required=True), phases[next(iter(phases))], metas)
     links = _links(root, phases)
     bac = root.take("bounds_as_constraints", boolean, True)
-    objective = _objective(root.sub("objective", required=True), phases, metas)
+    osec = root.sub("objective", required=True)
+    objective = read_payload_objective(osec, phases, vs) if osec.has("payload") else _objective(osec, phases, metas)
     heuristic = _heuristic(root.sub("heuristic"), phases, metas) if root.has("heuristic") else None
     aidea = _aidea(root.sub("aidea")) if root.has("aidea") else None
     random = _random(root.sub("random")) if root.has("random") else None
@@ -89,7 +93,7 @@ def _study(root: Section, path: str) -> Study:
     study = Study(file=path, name=name, description=description, digest=digest, raw=root.data,
                   parameters=parameters, initial=initial, phases=phases, links=links, bounds_as_constraints=bac,
                   objective=objective, heuristic=heuristic, aidea=aidea, random=random, nlp=nlp,
-                  certification=cert, outputs=outputs)
+                  certification=cert, outputs=outputs, vehicle=vs)
     if trade is not None:
         from mdo.study.trade_schema import read_trade
 
@@ -224,10 +228,13 @@ def _constraint(sec: Section, name, meta: ODEMeta, enforce=False, loc=None, equa
     return Constraint(name, units, lo, hi, eq, ref, how, loc)
 
 
-def _parameters(sec: Section, raw: dict, phases, metas):
+def _parameters(sec: Section, raw: dict, phases, metas, vs=None):
     out = {}
     for p, value in raw.items():
         users = [pn for pn, ph in phases.items() if p in ph.parameters]
+        if vs is not None and p in vs.inputs:
+            out[p] = vs.inputs[p]  # in the group's units: the vehicle's source feeds the phases too
+            continue
         if not users:
             inputs = sorted({i for m in metas.values() for i in m.inputs})
             raise sec.error(p, f"vehicle parameter {p!r} is an input of no phase's ODE" + _near(p, inputs))

@@ -112,6 +112,33 @@ class OutputsStudy:
 
 
 @dataclass
+class DesignVariable:
+    """A vehicle design variable: an input of the vehicle group, in its units, starting at `start`."""
+    name: str
+    units: str | None
+    lower: float
+    upper: float
+    ref: float
+    start: float
+
+
+@dataclass
+class VehicleStudy:
+    """The `vehicle: group:` of a study: the group (imported from `group`), its options and design variables,
+    and where its variables go. `inputs`: {vehicle-group input: (value, units)} (design variables at their
+    start); `outputs`: {output: units}; `feeds`: {phase parameter: vehicle variable} (an input of the group,
+    fed from the same source, or an output), one connection each."""
+    group: str  # "module:Class"
+    group_class: type
+    options: dict
+    inputs: dict[str, tuple[float, str | None]]
+    outputs: dict[str, str | None]
+    design_variables: list[DesignVariable]
+    feeds: dict[str, str]
+    feed_units: dict[str, str | None] = field(default_factory=dict)  # each fed parameter's (the ODE's) units
+
+
+@dataclass
 class Objective:
     phase: str | None  # None with name None: the objective is time_weight * total time plus the offset
     name: str | None
@@ -122,6 +149,9 @@ class Objective:
     label: str = "objective"
     units: str | None = None
     time_weight: float = 0.0
+    # J += sum(weight * vehicle output): a payload objective is -(final mass - dry mass(design))
+    vehicle_terms: dict[str, float] = field(default_factory=dict)
+    payload_lower: float | None = None  # a payload objective's lower bound on the payload (a constraint)
 
 
 @dataclass
@@ -146,6 +176,7 @@ class Study:
     # what a script sets that a YAML file does not say: "phase_options" (keywords of every Phase)
     extra: dict[str, Any] = field(default_factory=dict)
     trade: Any = None  # the `trade:` section (mdo.study.trade_schema.TradeStudy), or None
+    vehicle: VehicleStudy | None = None  # the vehicle group (co-design), or None: constant parameters only
 
     @property
     def strategies(self) -> list[str]:

@@ -35,6 +35,8 @@ def get_guess(prob, traj, prefix=None) -> dict:
         for p in spec.params:
             g["parameters"][p.name] = np.array(prob.get_val(f"{pre}parameters:{p.name}"))
     g["initial"] = {s: float(v[0]) for s, v in g["phases"][names[0]]["states"].items()}
+    if hasattr(traj, "guess_extra"):  # a trajectory with more variables (mdo.study.codesign: the vehicle's)
+        g.update(traj.guess_extra(prob, pre))
     return g
 
 
@@ -62,11 +64,15 @@ def set_guess(prob, traj, guess, prefix=None) -> None:
             prob.set_val(f"{pre}parameters:{p}", v)
         except KeyError:
             pass
+    if hasattr(traj, "set_guess_extra"):
+        traj.set_guess_extra(prob, guess, pre)
 
 
 def single_to_multiple(traj, guess) -> dict:
     """Fill every segment's initial state by fixed-step single shooting (zero defects)."""
     g = copy.deepcopy(guess)
+    if hasattr(traj, "guess_parameters"):  # parameters that follow from other variables of the guess
+        g["parameters"] = traj.guess_parameters(g)
     names = list(traj.phases)
     x = None
     for i, pn in enumerate(names):
