@@ -127,6 +127,15 @@ def test_out_of_range_inputs_no_nan(mode):
     prob = build(mode, r.size)
     for name, val in vals.items():
         prob.set_val(name, val)
+    if mode == "airbreathing":
+        # The engine FMU refuses throttle outside [0, 1] and Mach < 0 (its formula would give a
+        # negative fuel flow, thrust and Isp); the rest of the domain must still give finite numbers.
+        with pytest.raises(om.AnalysisError, match=r"mach\[3\] = -0.6\d* is outside the model's domain"):
+            prob.run_model()
+        prob.set_val("v", [300.0, 50.0, 8000.0, 200.0, 1e4])
+        with pytest.raises(om.AnalysisError, match=r"throttle\[2\] = 1.5 is outside the model's domain"):
+            prob.run_model()
+        prob.set_val("throttle", [1.0, 0.0, 1.0, 0.2, 1.0])
     prob.run_model()
     for name in RATES + ("h", "mach", "q", "thrust", "lift", "drag"):
         assert np.all(np.isfinite(prob.get_val(name))), name

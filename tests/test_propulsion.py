@@ -115,9 +115,17 @@ def test_airbreather_partials(preset):
 
 
 def test_airbreather_out_of_range_finite():
+    """Far outside the atmosphere table and the Isp bell: finite. Outside the model's domain (Mach < 0,
+    throttle outside [0, 1]): an AnalysisError naming the input and the node, from the FMU's status."""
     h = np.array([-60e3, -5e3, 0.0, 86e3, 130e3, 1e6, 5e7])
-    mach = np.array([-2.0, 0.0, 1e-12, 30.0, 1e3, -1e3, 5.0])
-    tau = np.array([-1.0, 0.0, 0.5, 1.0, 1.5, 1.0, 1.0])
+    mach = np.array([0.0, 0.0, 1e-12, 30.0, 1e3, 1e4, 5.0])
+    tau = np.array([0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 1.0])
+    at = np.arange(h.size)
+    for bad, said in ((dict(mach=np.where(at == 5, -1e3, mach), throttle=tau), r"mach\[5\] = -1000"),
+                      (dict(mach=mach, throttle=np.where(at == 4, 1.5, tau)), r"throttle\[4\] = 1.5"),
+                      (dict(mach=mach, throttle=np.where(at == 0, -1.0, tau)), r"throttle\[0\] = -1")):
+        with pytest.raises(om.AnalysisError, match=said + " is outside the model's domain"):
+            run_component(AirbreathingEngine(num_nodes=h.size), dict(h=h, **bad))
     prob = run_component(AirbreathingEngine(num_nodes=h.size), dict(h=h, mach=mach, throttle=tau))
     for name in ("thrust", "mdot", "isp"):
         assert np.all(np.isfinite(prob.get_val(name))), name

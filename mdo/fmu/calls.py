@@ -118,6 +118,7 @@ class RawCalls:
         else:
             detail = f"failed: {exc_or_status}"
         recent = list(self.messages)[-5:] if self.messages else []
+        self.messages.clear()  # the next failure reports its own messages, not these again
         logtxt = ("; FMU log: " + " | ".join(recent)) if recent else "; the FMU logged nothing"
         cls = FMUEvaluationError if isinstance(exc_or_status, int) and exc_or_status in (DISCARD, ERROR) \
             else FMUError
@@ -164,15 +165,15 @@ class RawCalls:
 
     def _evaluate_loop(self):
         step = self._dostep
-        for set_node, get_node in self._node_calls:
+        for j, (set_node, get_node) in enumerate(self._node_calls):
             st = set_node()
             if st > 1:
-                self._fail("SetReal/SetFloat64", st)
+                self._fail(f"SetReal/SetFloat64 at node {j}", st)
             if step is not None:
                 self._step()
             st = get_node()
             if st > 1:
-                self._fail("GetReal/GetFloat64", st)
+                self._fail(f"GetReal/GetFloat64 at node {j}", st)
 
     def _nan_check(self):
         """NaN outputs where every input is finite are the FMU's failure: raise. NaN inputs give NaN

@@ -226,7 +226,9 @@ class FMUInstance(RawCalls):
             text = (message or b"").decode("utf-8", "replace")
             cat = (category or b"").decode("utf-8", "replace")
             messages.append(f"[{status_name(status)}] {text}")
-            log.log(logging.WARNING if status >= 1 else logging.DEBUG, "%s [%s] %s", name, cat, text)
+            # Discard and worse end in an exception that carries the message: logging those as well
+            # would repeat every out-of-domain candidate of a search in the log.
+            log.log(logging.WARNING if status == 1 else logging.DEBUG, "%s [%s] %s", name, cat, text)
 
         return logger
 

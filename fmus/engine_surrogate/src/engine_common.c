@@ -6,6 +6,7 @@
 #include "engine_common.h"
 
 static const double INPUT_START[ENGINE_N_IN] = {5000.0, 1.25, 1.0};
+static const char *const INPUT_NAME[ENGINE_N_IN] = {"altitude", "mach", "throttle"};
 
 static void emit(const EngineInstance *e, int error, const char *category, const char *fmt, va_list ap)
 {
@@ -317,6 +318,17 @@ int engine_set_values(EngineInstance *e, const char *fn, const uint32_t vr[], si
     }
     bad = engine_check_params(&trial);
     if (bad) return engine_fail(e, "%s: invalid parameter: %s", fn, bad);
+    /* Inputs outside the model's domain: refused before anything changes, naming the first one. */
+    for (k = 0, pos = 0; k < nvr; ++k) {
+        int c = engine_input_index(e, vr[k]);
+        size_t i;
+        if (c >= 0)
+            for (i = 0; i < n; ++i)
+                if ((bad = engine_input_domain(c, values[pos + i])) != NULL)
+                    return engine_fail(e, "%s: %s[%lu] = %g is outside the model's domain (%s)", fn,
+                                       INPUT_NAME[c], (unsigned long)i, values[pos + i], bad);
+        pos += value_count(e, vr[k]);
+    }
     for (k = 0, pos = 0; k < nvr; ++k) {
         int c = engine_input_index(e, vr[k]);
         if (c >= 0) memcpy(e->in + (size_t)c * n, values + pos, sizeof(double) * n);

@@ -149,6 +149,14 @@ const char *engine_check_params(const EngineParams *p)
     return NULL;
 }
 
+const char *engine_input_domain(int c, double value)
+{
+    if (c == 1 && value < 0.0) return "Mach >= 0";
+    if (c == 2 && (value < -ENGINE_THROTTLE_MARGIN || value > 1.0 + ENGINE_THROTTLE_MARGIN))
+        return "0 <= throttle <= 1";
+    return NULL;
+}
+
 void engine_atmosphere(double z, double *rho, double *a, double *drho_dz, double *da_dz)
 {
     AtmLogs s;

@@ -24,6 +24,16 @@ void engine_default_params(EngineParams *p);
 /* Returns 0 if the parameters are usable, else a static message. */
 const char *engine_check_params(const EngineParams *p);
 
+/* The inputs' domain: Mach >= 0 and throttle in [0, 1]. Outside it the formula gives negative
+ * thrust and Isp, or a negative or excess fuel flow, with nothing to say so. The throttle has a
+ * margin of ENGINE_THROTTLE_MARGIN for what callers do at a bound of [0, 1]: the central differences
+ * of a propagation's sensitivities (steps of 1e-6 to 1e-5 of a control's scale), solvers that relax
+ * bounds (IPOPT: 1e-8), the round-off of interpolated controls. NaN is inside: its outputs are NaN.
+ * Returns 0 for a value inside the domain of input c (0 altitude, 1 Mach, 2 throttle), else a
+ * static description of the domain. */
+#define ENGINE_THROTTLE_MARGIN 1e-3
+const char *engine_input_domain(int c, double value);
+
 /* Density [kg/m3] and speed of sound [m/s] at geometric altitude z [m] (US76 layers, C1 fit over
  * 86-125 km, relaxing exponential tail above, saturating continuation below -5 km), and
  * their derivatives with respect to z. */
