@@ -164,7 +164,9 @@ def _figure_of_merit(trade: TradeStudy, point: Study, r: dict) -> float | None:
     final = r["_report"].final_state.get(f.phase, {})
     if f.state not in final or not np.isfinite(final[f.state]):
         return None
-    return float(final[f.state] - point.parameters[f.minus][0])
+    if f.minus in point.parameters:
+        return float(final[f.state] - point.parameters[f.minus][0])
+    return float(final[f.state] - np.ravel(r["solution"]["vehicle"][f.minus])[0])  # the vehicle group's
 
 
 def _solve_start(point: Study, trade: TradeStudy, rd: R.ResultsDir, run_id: str, strategy: str, make,

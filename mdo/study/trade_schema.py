@@ -208,12 +208,16 @@ def _figure_of_merit(sec: Section, study) -> FigureOfMerit:
         raise psec.error("mass", f"{state!r} is not a state of phase {phase!r} (its states: "
                                  f"{', '.join(s.name for s in study.phases[phase].states)})")
     minus = psec.take("minus", text())
-    if minus not in study.parameters:
+    # a constant parameter, or an output of the vehicle group (the dry mass of a sized vehicle)
+    outs = study.vehicle.outputs if study.vehicle is not None else {}
+    if minus not in study.parameters and minus not in outs:
         raise psec.error("minus", f"{minus!r} is not a vehicle parameter of the study (its parameters: "
-                                  f"{', '.join(study.parameters)})")
-    if study.parameters[minus][1] != st.units:
+                                  f"{', '.join(study.parameters)}" + (f"; vehicle outputs: {', '.join(outs)}"
+                                                                      if outs else "") + ")")
+    m_units = study.parameters[minus][1] if minus in study.parameters else outs[minus]
+    if m_units != st.units:
         raise psec.error("minus", f"the payload is {phase}.{state} ({st.units}) minus {minus} "
-                                  f"({study.parameters[minus][1]}): the same units expected")
+                                  f"({m_units}): the same units expected")
     psec.done()
     label = fsec.take("label", text(), "payload")
     fsec.done()
