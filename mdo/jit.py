@@ -99,7 +99,8 @@ def fingerprint(obj) -> str:
 
 def cache_dir() -> Path | None:
     """Where compiled kernels are kept between processes (MDO_CACHE_DIR, else the user cache
-    directory); None (compile in memory only) if it cannot be written."""
+    directory); None (compile in memory only, with one warning naming the folder) if it cannot be
+    written."""
     root = os.environ.get("MDO_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "mdo", "kernels")
     path = Path(root)
@@ -108,12 +109,69 @@ def cache_dir() -> Path | None:
         probe = path / f".probe{os.getpid()}"
         probe.write_text("")
         probe.unlink()
-    except OSError:
+    except OSError as exc:
+        _warn_once(f"unwritable:{path}", "the kernel cache folder %s cannot be written (%s): compiled kernels "
+                   "are kept in memory only and compiled again in every process; set MDO_CACHE_DIR to a "
+                   "writable folder", path, exc.strerror or exc)
         return None
     return path
 
 
 _COMPILED: dict[str, Callable] = {}
+_WARNED: set[str] = set()
+
+
+def _warn_once(key: str, msg: str, *args) -> None:
+    if key not in _WARNED:
+        _WARNED.add(key)
+        _log.warning(msg, *args)
+
+
+def _kernel_files(path: Path) -> list[Path]:
+    """The kernel's source and numba's index and data files for it (`__pycache__/<stem>.*`)."""
+    cached = path.parent / "__pycache__"
+    return [path, *(cached.glob(f"{path.stem}.*") if cached.is_dir() else ())]
+
+
+def _purge(path: Path) -> None:
+    for f in _kernel_files(path):
+        try:
+            f.unlink()
+        except OSError:
+            pass
+
+
+def _write_source(path: Path, text: str) -> None:
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)  # atomic: concurrent processes write the same text
+
+
+def _cache_loads(fn) -> bool:
+    """numba's cache index and data files of fn can be read (an emptied or cut-off file raises
+    EOFError / UnpicklingError at the first call, in every later process). Reads numba's own
+    cache object; where its layout is not the one known here, nothing is checked."""
+    cache = getattr(getattr(fn, "_cache", None), "_cache_file", None)
+    if cache is None or not hasattr(cache, "_load_index") or not hasattr(cache, "_load_data"):
+        return True
+    try:
+        for name in cache._load_index().values():
+            cache._load_data(name)
+    except FileNotFoundError:
+        return True  # an index entry whose data file is gone: numba recompiles that one itself
+    except Exception:  # noqa: BLE001 - any failure to read its own files is what is checked
+        return False
+    return True
+
+
+def _load_cached(path: Path, text: str, ns: dict, name: str, digest: str):
+    """The kernel's module from its cached source, and the cached njit dispatcher."""
+    module = types.ModuleType(f"mdo_kernel_{digest}")
+    module.__file__ = str(path)
+    module.__dict__.update(ns)
+    sys.modules[module.__name__] = module  # numba's cache re-imports it by name on loading
+    exec(compile(text, str(path), "exec"), module.__dict__)
+    return numba.njit(module.__dict__[name], error_model="numpy", nogil=True, cache=True)
 
 
 def compile_source(source: str, namespace: dict, name: str, key: str) -> Callable:
@@ -123,6 +181,9 @@ def compile_source(source: str, namespace: dict, name: str, key: str) -> Callabl
     there, so numba's on-disk cache applies: a later process loads the machine code instead of
     compiling again (~1 s a run). The key must name every constant the code bakes in
     (`fingerprint`), since numba's cache treats globals as fixed.
+    A cached kernel is used only if its source file holds exactly the generated source and numba's
+    files for it can be read; otherwise (an edited, cut-off or emptied file) that kernel's files are
+    deleted and it is compiled again, with one warning.
     error_model='numpy': a division by zero gives inf or NaN as in numpy (the candidate is then
     flagged by the propagator), not an exception.
     """
@@ -132,18 +193,27 @@ def compile_source(source: str, namespace: dict, name: str, key: str) -> Callabl
     digest = hashlib.sha1(key.encode()).hexdigest()[:20]
     folder = cache_dir()
     ns = dict(namespace)
+    text = source + "\n"
     if folder is not None:
         path = folder / f"kernel_{digest}.py"
-        if not path.exists():
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(source + "\n")
-            os.replace(tmp, path)  # atomic: concurrent processes write the same text
-        module = types.ModuleType(f"mdo_kernel_{digest}")
-        module.__file__ = str(path)
-        module.__dict__.update(ns)
-        sys.modules[module.__name__] = module  # numba's cache re-imports it by name on loading
-        exec(compile(path.read_text(), str(path), "exec"), module.__dict__)
-        fn = numba.njit(module.__dict__[name], error_model="numpy", nogil=True, cache=True)
+        try:
+            on_disk = path.read_text() if path.exists() else None
+        except (OSError, UnicodeDecodeError):
+            on_disk = ""
+        if on_disk is not None and on_disk != text:
+            _warn_once(f"changed:{path}", "cached kernel %s differs from the generated source (edited or "
+                       "cut off): its files are deleted and it is compiled again", path)
+            _purge(path)
+            on_disk = None
+        if on_disk is None:
+            _write_source(path, text)
+        fn = _load_cached(path, text, ns, name, digest)
+        if not _cache_loads(fn):
+            _warn_once(f"unreadable:{path}", "numba's cache files of kernel %s cannot be read (cut off or "
+                       "emptied): they are deleted and the kernel is compiled again", path)
+            _purge(path)
+            _write_source(path, text)
+            fn = _load_cached(path, text, ns, name, digest)
     else:
         exec(compile(source, f"<mdo fused kernel {name}>", "exec"), ns)
         fn = numba.njit(ns[name], error_model="numpy", nogil=True)

@@ -24,7 +24,7 @@ except ImportError:
 @pytest.fixture(scope="module")
 def fmu3():
     """Path of the built FMI 3 engine surrogate (built on first use by `mdo fmu build` logic)."""
-    from mdo import fmu_build
+    from mdo.fmu import build as fmu_build
 
     return str(fmu_build.engine_fmu_path("3.0"))
 
@@ -32,7 +32,7 @@ def fmu3():
 @pytest.fixture(scope="module")
 def fmu2():
     """Path of the built FMI 2 engine surrogate."""
-    from mdo import fmu_build
+    from mdo.fmu import build as fmu_build
 
     return str(fmu_build.engine_fmu_path("2.0"))
 
