@@ -293,7 +293,7 @@ def test_guess_json_keeps_the_design(heuristic_ms):
 def test_codesign_payload_is_at_least_the_fixed_designs(tmp_path):
     """Heuristic start, NLP, refinement, certification of both studies: the co-design optimum carries at
     least the fixed design's payload, and each refined payload is its final mass minus its dry mass by hand."""
-    from mdo.study.runner import run
+    from mdo.study import run
 
     out = {}
     for name, path in (("fixed", FIXED), ("codesign", CODESIGN)):
