@@ -100,7 +100,7 @@ class BrachistochroneODE(om.Group):
 
 # ------------------------------------------------------------------ problem builders
 def brachistochrone(mode="multiple", nseg=4, nc=3, steps=8, method="rk4", npath=3, opt_g=False,
-                    interp="pchip", two_phases=False, driver=True, bounds_as_constraints=False):
+                    interp="pchip", two_phases=False, driver=True, bounds_as_constraints=False, derivatives="fd"):
     from mdo.transcription.phase import Phase
     from mdo.transcription.trajectory import Trajectory
     p = om.Problem(reports=False)
@@ -108,7 +108,7 @@ def brachistochrone(mode="multiple", nseg=4, nc=3, steps=8, method="rk4", npath=
 
     def phase(first):
         ph = Phase(BrachistochroneODE, {}, num_segments=nseg, num_control_nodes=nc, steps_per_segment=steps,
-                   method=method, num_path_points=npath, control_interp=interp)
+                   method=method, num_path_points=npath, control_interp=interp, derivatives=derivatives)
         ph.add_state("x", fix_initial=first, ref=10, upper=20.0)
         ph.add_state("y", fix_initial=first, ref=10)
         ph.add_state("v", fix_initial=first, ref=10)

@@ -1,5 +1,6 @@
-"""OpenMDAO components of a phase: propagation (with batched finite-difference
-partials of exact block sparsity) and continuity (defects, control continuity)."""
+"""OpenMDAO components of a phase: propagation (partials of exact block sparsity, by forward
+sensitivities of the RK map or batched finite differences) and continuity (defects, control
+continuity)."""
 from __future__ import annotations
 
 import numpy as np
@@ -38,6 +39,10 @@ class PropagationComp(om.ExplicitComponent):
                                   "compute and keep the Jacobian for compute_partials: one batch instead "
                                   "of two per gradient point (the batch cost hardly grows with its "
                                   "width), but every line-search evaluation pays for the wide batch")
+        self.options.declare("derivatives", values=("fd", "exact"), default="fd",
+                             desc="partials of the propagation: 'exact', forward sensitivities of the RK "
+                                  "map with the ODE's own partials (multiple shooting; single shooting "
+                                  "keeps finite differences), or 'fd', batched central differences")
 
     def setup(self):
         N: PhaseNumerics = self.options["numerics"]
@@ -66,6 +71,10 @@ class PropagationComp(om.ExplicitComponent):
         self.add_output("t_unflown", shape=(nseg,), units="s", ref=spec.duration_ref,
                         desc="time of each segment not flown: the propagation left the model's domain")
         self._derivs = [p.name for p in spec.params if getattr(p, "derivs", False)]
+        # exact sensitivities exist for the multiple-shooting map (mdo.transcription.exact)
+        self._exact = self.options["derivatives"] == "exact" and not single
+        if self._exact:
+            N.exact_tangents().check(nseg, self._derivs)  # an ODE they cannot take fails here, named
         self._declare(single)
 
     def _declare(self, single):
@@ -169,7 +178,7 @@ class PropagationComp(om.ExplicitComponent):
         pv = self._pvals(inputs)
         single = self.options["mode"] == "single"
         self._cache = None
-        if self.options["fd_in_compute"] and not self._derivs:
+        if self.options["fd_in_compute"] and not self._derivs and not self._exact:
             y, J, Jp = (N.ss_jacobian if single else N.ms_jacobian)(z, pv, ())
             self._cache = (self._key(z, pv), y, J, Jp)
         elif single:
@@ -201,6 +210,8 @@ class PropagationComp(om.ExplicitComponent):
             _, y, J, Jp = self._cache
         elif single:
             y, J, Jp = N.ss_jacobian(z, pv, self._derivs)
+        elif self._exact:
+            y, J, Jp = N.ms_jacobian_exact(z, pv, self._derivs)
         else:
             y, J, Jp = N.ms_jacobian(z, pv, self._derivs)
         if not np.all(np.isfinite(J)):

@@ -111,6 +111,7 @@ class PhaseNumerics:
         self.peaks = peak_specs(spec, self.cache.get(2).output_meta) if self.dense is not None else []
         self.npeak = len(self.peaks)
         self._rhs_cache = {}
+        self._tangents = None
         #: (name, lower, upper) of states or ODE outputs outside which a lane is stopped (the
         #: phase's validity checks; the Phase shares its list, so later checks apply too)
         self.domain_checks: list = []
@@ -531,6 +532,17 @@ class PhaseNumerics:
         Jp = self._param_jacobian(lambda pv: self.ms_eval_lanes(z, pv, raw=True), pvals, param_derivs)
         Jp = {k: self.reduce_jacobian(y0, v) for k, v in Jp.items()}
         return self.reduce_lanes(y0), self.reduce_jacobian(y0, J), Jp
+
+    def ms_jacobian_exact(self, z, pvals, param_derivs=()):
+        """ms_jacobian by forward sensitivities of the RK map with the ODE's own partials
+        (mdo.transcription.exact): the derivative of exactly what ms_eval_lanes computes."""
+        return self.exact_tangents().jacobian(z, pvals, param_derivs)
+
+    def exact_tangents(self):
+        if self._tangents is None:
+            from mdo.transcription.exact import SegmentTangents
+            self._tangents = SegmentTangents(self)
+        return self._tangents
 
     def _param_jacobian(self, evaluate, pvals, param_derivs):
         """Central differences w.r.t. each named parameter, one element at a time.

@@ -21,13 +21,19 @@ from mdo.transcription.spec import (BoundaryConstraint, ControlSpec, ParamSpec, 
 class Phase(om.Group):
     """fd_step: the propagation's central-difference step as a fraction of each variable's ref
     (state, control and duration refs; numerics.fd_steps). dense_samples_per_step: samples per
-    RK step of the dense output on which path constraints with enforce='intervals' are taken."""
+    RK step of the dense output on which path constraints with enforce='intervals' are taken.
+    derivatives: the propagation's partials in multiple shooting, 'exact' (forward sensitivities
+    of the RK map with the ODE's own partials) or 'fd' (central differences); single shooting
+    always uses central differences."""
 
     def __init__(self, ode_class, ode_options=None, num_segments=4, num_control_nodes=3,
                  steps_per_segment=10, method="bs3", control_interp="pchip", num_path_points=None,
-                 fd_step=1e-5, fd_in_compute=False, dense_samples_per_step=4, **kwargs):
+                 fd_step=1e-5, fd_in_compute=False, dense_samples_per_step=4, derivatives="fd", **kwargs):
         super().__init__(**kwargs)
         self.fd_in_compute = fd_in_compute
+        if derivatives not in ("fd", "exact"):
+            raise InputError(f"derivatives must be 'exact' or 'fd', got {derivatives!r}", key="derivatives")
+        self.derivatives = derivatives
         if int(num_control_nodes) != num_control_nodes or num_control_nodes < 2:
             raise InputError(f"num_control_nodes must be an integer >= 2, got {num_control_nodes!r}",
                              key="num_control_nodes")
@@ -148,7 +154,8 @@ class Phase(om.Group):
         if single:
             prop_promotes += [f"initial_states:{s.name}" for s in spec.states]
         self.add_subsystem("propagate", PropagationComp(numerics=N, mode=self.mode,
-                                                       fd_in_compute=self.fd_in_compute),
+                                                       fd_in_compute=self.fd_in_compute,
+                                                       derivatives=self.derivatives),
                            promotes_inputs=prop_promotes)
         self.add_subsystem("ode", spec.ode_class(num_nodes=nn, **spec.ode_options))
         self.add_subsystem("continuity", ContinuityComp(numerics=N, mode=self.mode))

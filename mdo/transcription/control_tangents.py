@@ -1,0 +1,86 @@
+"""Derivatives of the interpolated controls with respect to their node values.
+
+Linear interpolation is linear in the nodes. pchip is not: its node slopes switch rules where two
+secants change sign (zero slope at a local extremum, clipped end slopes). Away from those
+switches the slopes are smooth and their derivative is that of the rule in force. At a switch
+(two equal neighbouring nodes, typically both on a control bound) the interpolant has only
+one-sided derivatives; `slope_tangents` gives the directional derivative along each direction,
+the rule being the one the perturbed nodes would take (ties broken by the sign of the
+perturbation). The transcription takes, for a node on its upper bound, the derivative along the
+decreasing direction (negated), and the increasing one elsewhere: the derivative into the
+feasible side, which is where the optimiser can move the node (the finite-difference Jacobian
+makes the same choice with its one-sided differences).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from mdo.transcription.controls import Interpolant
+
+
+def _sg(v, dv):
+    """sign of v, or of its perturbation dv where v is exactly zero."""
+    return np.where(v != 0, np.sign(v), np.sign(dv))
+
+
+def slope_tangents(rule, y: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Directional derivatives of the pchip node slopes.
+
+    rule: a controls._SlopeRule; y (..., n) node values; dy (..., nd, n) directions.
+    Returns dd (..., nd, n)."""
+    h = rule.h
+    y = y[..., None, :]
+    delta = (y[..., 1:] - y[..., :-1]) / h
+    ddel = (dy[..., 1:] - dy[..., :-1]) / h
+    delta = np.broadcast_to(delta, ddel.shape)
+    dd = np.zeros(ddel.shape[:-1] + (rule.n,))
+    if rule.n == 2:
+        dd[..., 0] = ddel[..., 0]
+        dd[..., 1] = ddel[..., 0]
+        return dd
+    d0, d1 = delta[..., :-1], delta[..., 1:]
+    e0, e1 = ddel[..., :-1], ddel[..., 1:]
+    same = _sg(d0, e0) * _sg(d1, e1) > 0
+    w1, w2, w12 = rule.w1, rule.w2, rule.w12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = w1 * d1 + w2 * d0
+        dhm = w12 * (w1 * d1 ** 2 * e0 + w2 * d0 ** 2 * e1) / den ** 2
+        # both secants zero: hm(eps) = eps w12 e0 e1 / (w1 e1 + w2 e0)
+        both = w12 * e0 * e1 / (w1 * e1 + w2 * e0)
+    dd[..., 1:-1] = np.where(same, np.where(den != 0, dhm, both), 0.0)
+    for end, (i0, i1, node) in enumerate(((0, 1, 0), (-1, -2, -1))):
+        h0, h1 = rule.e_h0[end], rule.e_h1[end]
+        c0, hs = rule.e_c0[end], rule.e_sum[end]
+        m0, m1 = delta[..., i0], delta[..., i1]
+        g0, g1 = ddel[..., i0], ddel[..., i1]
+        d = (c0 * m0 - h0 * m1) / hs
+        g = (c0 * g0 - h0 * g1) / hs
+        s0 = _sg(m0, g0)
+        zero = _sg(d, g) != s0
+        d = np.where(zero, 0.0, d)
+        g = np.where(zero, 0.0, g)
+        gap = np.abs(d) - np.abs(3.0 * m0)
+        dgap = _sg(d, g) * g - s0 * 3.0 * g0
+        clip = (s0 != _sg(m1, g1)) & (_sg(gap, dgap) > 0)
+        dd[..., node] = np.where(clip, 3.0 * g0, g)
+    return dd
+
+
+def node_tangents(interp: Interpolant, y: np.ndarray, lower=None, upper=None) -> np.ndarray:
+    """d(interpolated values)/d(node values) for every lane.
+
+    y (B, n) node values of one control; lower, upper its bounds (None: none).
+    Returns T (B, n_eval, n): T[b, e, k] the derivative of the value at evaluation time e with
+    respect to node k (into the feasible side at a pchip switch, module docstring)."""
+    y = np.asarray(y, dtype=float)
+    nb, n = y.shape
+    sigma = np.ones((nb, n))
+    if upper is not None:
+        sigma[y >= upper] = -1.0
+    dy = np.eye(n)[None] * sigma[:, :, None]  # (B, n directions, n nodes)
+    if interp.method == "linear":
+        vals = dy @ interp.matrix.T
+    else:
+        dd = slope_tangents(interp._slopes, y, dy)
+        vals = interp.evaluate(dy, dd)  # (B, n directions, n_eval)
+    return (vals * sigma[:, :, None]).transpose(0, 2, 1)

@@ -1,0 +1,213 @@
+"""Exact derivatives of a phase's multiple-shooting segment outputs.
+
+The same lane outputs as `PhaseNumerics.ms_eval_lanes(raw=True)` (end states, path states and
+controls, fraction flown, the interval peaks' knot data), differentiated with respect to each
+segment's input vector z = [x0, control nodes, duration] and the parameters by forward
+sensitivities of the Runge-Kutta map (`mdo.propagation.sensitivity`) with the ODE's own partials
+(`mdo.propagation.ode_jacobian`). One propagation of one lane per segment replaces the 2 nz + 1
+lanes of central differences, and the result is the derivative of the discrete map to round-off.
+
+Stopped lanes are frozen where the nominal run stopped them (sensitivity docstring); the
+fraction flown has zero derivative. Single shooting (the global search's problem) keeps finite
+differences.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from mdo.propagation.ode_jacobian import ODEJacobian
+from mdo.propagation.sensitivity import propagate_tangent
+from mdo.transcription.control_tangents import node_tangents
+from mdo.transcription.peaks import sample_slopes
+
+
+class SegmentTangents:
+    """Built once per phase numerics; jacobian(z, pvals, param_derivs) as ms_jacobian."""
+
+    def __init__(self, numerics):
+        self.N = numerics
+        self._jac: dict = {}
+
+    # ------------------------------------------------------------ ODE Jacobians
+    def _wrt(self, param_derivs):
+        N = self.N
+        xs = [s.name for s in N.spec.states if s.in_ode]
+        return xs + list(N.spec.control_names) + list(param_derivs)
+
+    def _ode_jacobian(self, nn, of, param_derivs):
+        key = (nn, tuple(of), tuple(param_derivs))
+        j = self._jac.get(key)
+        if j is None:
+            cache = self.N.cache
+            other = cache.get(3 if nn == 2 else 2)
+            j = ODEJacobian(cache.get(nn), other, self._wrt(param_derivs), of)
+            self._jac[key] = j
+        return j
+
+    def check(self, nseg, param_derivs=()):
+        """Build the ODE Jacobians the phase will need (raises InputError for an ODE they cannot take)."""
+        N = self.N
+        self._ode_jacobian(nseg, [s.rate_source for s in N.spec.states], tuple(param_derivs))
+        names = [pk.source[1] for pk in N.peaks if pk.source[0] == "output"]
+        if names:
+            self._ode_jacobian(N.dense.size * nseg, names, tuple(param_derivs))
+
+    def _split(self, jac, F, nd, param_derivs, p_off):
+        """F (len(of), ncol, nn) -> Fx (nn, n_of, nx), Fu (nn, n_of, nu), Fp (nn, n_of, np) | None."""
+        N = self.N
+        Ft = F.transpose(2, 0, 1)
+        nn, nof = Ft.shape[0], Ft.shape[1]
+        Fx = np.zeros((nn, nof, N.nx))
+        for i, s in enumerate(N.spec.states):
+            if s.in_ode:
+                Fx[:, :, i] = Ft[:, :, jac.columns[s.name].start]
+        Fu = np.stack([Ft[:, :, jac.columns[c].start] for c in N.spec.control_names], axis=2) if N.nu else None
+        Fp = None
+        if param_derivs:
+            Fp = np.concatenate([Ft[:, :, jac.columns[p]] for p in param_derivs], axis=2)
+        return Fx, Fu, Fp
+
+    # ------------------------------------------------------------ the Jacobian
+    def jacobian(self, z, pvals, param_derivs=()):
+        N = self.N
+        nseg, nz = z.shape
+        nx, nu, nc = N.nx, N.nu, N.nc
+        param_derivs = tuple(param_derivs)
+        psize = [int(np.size(pvals[p])) for p in param_derivs]
+        npar = sum(psize)
+        nd = nz + npar
+        p_cols = slice(nz, nd)
+        Y0 = N.ms_eval_lanes(z, pvals, raw=True)
+        x0 = np.ascontiguousarray(z[:, :nx].T)
+        U = z[:, nx:nx + nu * nc].reshape(nseg, nu, nc)
+        dt = z[:, -1].copy()
+        steps = N.plan.steps
+        frac = Y0[:, nx + (nx + nu) * N.npath]
+        with np.errstate(invalid="ignore"):
+            flown = np.where(np.isfinite(frac), np.rint(frac * steps), steps).astype(int)
+
+        ev = N.cache.get(nseg)
+        jac = self._ode_jacobian(nseg, [s.rate_source for s in N.spec.states], param_derivs)
+        N.set_params(ev, pvals, nseg)
+        states, controls = N.spec.states, N.spec.control_names
+        rate_slots = [ev.output_slot(s.rate_source) for s in states]
+
+        def fj(X, u, t):
+            for i, s in enumerate(states):
+                if s.in_ode:
+                    ev.set_input(s.name, X[i])
+            for j, c in enumerate(controls):
+                ev.set_input(c, u[j])
+            F = jac.evaluate()
+            k = np.stack([np.asarray(d[key], dtype=float) for d, key in rate_slots])
+            return (k,) + self._split(jac, F, nd, param_derivs, nz)
+
+        # the controls and their tangents at the stage, path and dense times
+        ntau = N.plan.tau.size
+        npts = N.both_interp.tau.size
+        uall = np.zeros((npts, nu, nseg))
+        duall = np.zeros((npts, nseg, nu, nd))
+        if nu:
+            with np.errstate(all="ignore"):
+                ctl = N.controls_at_times(U.transpose(1, 0, 2))
+            uall = np.concatenate(ctl, axis=0)
+            for j, c in enumerate(N.spec.controls):
+                T = node_tangents(N.both_interp, U[:, j], c.lower, c.upper)  # (B, npts, nc)
+                duall[:, :, j, nx + j * nc:nx + (j + 1) * nc] = T.transpose(1, 0, 2)
+        ust, dust = uall[:ntau], duall[:ntau]
+        P = N.npath
+        upath, dupath = uall[ntau:ntau + P], duall[ntau:ntau + P]
+        ddt = np.zeros(nd)
+        ddt[nz - 1] = 1.0
+        S0 = np.zeros((nseg, nx, nd))
+        S0[:, np.arange(nx), np.arange(nx)] = 1.0
+        want_rates = N.npeak > 0
+        with np.errstate(all="ignore"):
+            res = propagate_tangent(fj, x0, S0, dt, N.plan, ust if nu else None, dust if nu else None, ddt,
+                                    p_cols if npar else None, flown=flown, rates=want_rates)
+        xf, S, rec, S_rec = res[:4]
+        ny_raw = Y0.shape[1]
+        J = np.zeros((nseg, ny_raw, nd))
+        J[:, :nx] = S
+        Sp = S_rec if N.dense is None else S_rec[N.path_steps]
+        J[:, nx:nx + nx * P] = Sp.transpose(1, 2, 0, 3).reshape(nseg, nx * P, nd)
+        off = nx + nx * P
+        J[:, off:off + nu * P] = dupath.transpose(1, 2, 0, 3).reshape(nseg, nu * P, nd)
+        off += nu * P + 1  # the fraction flown: piecewise constant
+        if want_rates:
+            R, dR = res[4], res[5]
+            h = dt / steps
+            dh = ddt / steps
+            dud = duall[ntau + P:]
+            for pk, blk in zip(N.peaks, self._peak_tangents(rec, S_rec, R, dR, h, dh, uall[ntau + P:], dud,
+                                                           pvals, param_derivs, nd, nz)):
+                K = blk.shape[2]
+                J[:, off:off + 2 * K] = blk.reshape(nseg, 2 * K, nd)
+                off += 2 * K
+        J[~np.isfinite(Y0).all(axis=1)] = np.nan
+        Jz = J[:, :, :nz]
+        Jp = {}
+        c0 = nz
+        for name, size in zip(param_derivs, psize):
+            Jp[name] = N.reduce_jacobian(Y0, J[:, :, c0:c0 + size])
+            c0 += size
+        return N.reduce_lanes(Y0), N.reduce_jacobian(Y0, Jz), Jp
+
+    def _peak_tangents(self, rec, S_rec, R, dR, h, dh, ud, dud, pvals, param_derivs, nd, nz):
+        """Per peak, the tangents (B, 2, K, nd) of its knot values and slopes (peaks.py)."""
+        N = self.N
+        D = N.dense
+        nb = h.size
+        out = []
+        outputs = {}
+        names = [pk.source[1] for pk in N.peaks if pk.source[0] == "output"]
+        if names:
+            outputs = self._dense_output_tangents(names, rec, S_rec, R, dR, h, dh, ud, dud, pvals,
+                                                  param_derivs, nd, nz)
+        for pk in N.peaks:
+            kind, ref = pk.source
+            if kind == "state":
+                dV = S_rec[:, :, ref].transpose(1, 0, 2)                         # (B, K, nd)
+                dS = (dR[:, :, ref] * h[None, :, None]
+                      + R[ref][:, :, None] * dh[None, None, :]).transpose(1, 0, 2)
+            else:
+                dv = dud[:, :, ref] if kind == "control" else outputs[ref]      # (F, B, nd)
+                dV = dv.transpose(1, 0, 2)
+                dS = sample_slopes(dv, 0).transpose(1, 0, 2)
+            out.append(np.stack([dV, dS], axis=1))
+        assert all(o.shape[0] == nb for o in out)
+        return out
+
+    def _dense_output_tangents(self, names, rec, S_rec, R, dR, h, dh, ud, dud, pvals, param_derivs, nd, nz):
+        """Tangents (F, B, nd) of ODE outputs at the dense points: the dense states' tangents (the
+        Hermite interpolant of the step-end states and rates is linear in them) through the ODE
+        Jacobian there."""
+        N = self.N
+        D = N.dense
+        nb = h.size
+        n = D.left
+        c = (slice(None), None, None)
+        xd = D.states(rec, R, h * D.steps)                                        # (nx, F, B)
+        c4 = (slice(None), None, None, None)
+        dxd = (D.h00[c4] * S_rec[n] + D.h01[c4] * S_rec[n + 1]
+               + (D.h10[c4] * dR[n] + D.h11[c4] * dR[n + 1]) * h[None, :, None, None]
+               + (D.h10[c] * R[:, n].transpose(1, 0, 2) + D.h11[c] * R[:, n + 1].transpose(1, 0, 2)
+                  ).transpose(0, 2, 1)[..., None] * dh[None, None, None, :])      # (F, B, nx, nd)
+        nn = D.size * nb
+        ev = N.cache.get(nn)
+        jac = self._ode_jacobian(nn, names, param_derivs)
+        for i, s in enumerate(N.spec.states):
+            if s.in_ode:
+                ev.set_input(s.name, xd[i].reshape(nn))
+        for j, cn in enumerate(N.spec.control_names):
+            ev.set_input(cn, np.ascontiguousarray(ud[:, j]).reshape(nn))
+        N.set_params(ev, N._tiled_params(pvals, nb, D.size), nn)
+        with np.errstate(all="ignore"):
+            F = jac.evaluate()
+        Fx, Fu, Fp = self._split(jac, F, nd, param_derivs, nz)                    # (nn, n_of, .)
+        d = np.einsum("noi,nid->nod", Fx, dxd.reshape(nn, N.nx, nd))
+        if Fu is not None:
+            d += np.einsum("noj,njd->nod", Fu, dud.reshape(nn, N.nu, nd))
+        if Fp is not None:
+            d[:, :, nz:] += Fp
+        return {name: d[:, k].reshape(D.size, nb, nd) for k, name in enumerate(names)}
