@@ -13,11 +13,10 @@ import hashlib
 import json
 import os
 
-import numpy as np
-
 from mdo.errors import InputError
 from mdo.optimize.options import PRESETS as AIDEA_PRESETS
 from mdo.propagation.tableau import TABLEAUX
+from mdo.study.describe import describe  # noqa: F401  (mdo check's text lives there; importable from here)
 from mdo.study.design_schema import connect_feeds, phase_parameter_names, read_payload_objective, read_vehicle_group
 from mdo.study.ode_meta import ODEMeta, import_ode, in_domain, ode_meta
 from mdo.study.quantities import QuantityError, parse_quantity
@@ -461,38 +460,3 @@ def _outputs(sec: Section, name: str, phases, metas):
     psec.done()
     sec.done()
     return o
-
-
-def describe(study: Study) -> str:
-    """The resolved study as text (`mdo check`)."""
-    lines = [f"study {study.name}: {study.description}".rstrip(": "), f"  file {study.file} (sha256 {study.digest[:12]})"]
-    for p, (v, u) in study.parameters.items():
-        lines.append(f"  parameter {p} = {v:g} {u or ''}")
-    lines.append("  initial: " + ", ".join(f"{k}={v:g}" for k, v in study.initial.items()))
-    for ph in study.phases.values():
-        lines.append(f"  phase {ph.name}: {ph.ode} {ph.ode_options}, {ph.segments} segments x {ph.control_nodes} "
-                     f"nodes, {ph.steps_per_segment} {ph.method} steps, {ph.path_points} path points")
-        for v in ph.states + ph.controls:
-            lines.append(f"    {v.name}: [{_fmt(v.lower)}, {_fmt(v.upper)}] {v.units or ''} (ref {v.ref:g})")
-        lines.append(f"    segment duration: [{ph.duration.lower:g}, {ph.duration.upper:g}] s")
-        for c in ph.path_constraints + ph.boundary_constraints:
-            where = c.loc or f"path ({c.enforce})"
-            lines.append(f"    constraint {c.name} {where}: lower {_fmt(c.lower)} upper {_fmt(c.upper)} "
-                         f"equals {_fmt(c.equals)} {c.units or ''}")
-    o = study.objective
-    what = f"{o.scale:g} * {o.phase}.{o.loc}.{o.name}" if o.name else f"{o.time_weight:g} * total time"
-    lines.append(f"  objective {o.label}: {what} + {o.offset:g} {o.units or ''}")
-    lines.append(f"  strategies: {', '.join(study.strategies)}")
-    if study.aidea:
-        a = study.aidea
-        lines.append(f"    aidea: {a.runs} runs from seed {a.seed}, {a.max_evals} evaluations, preset {a.preset}, "
-                     f"N_C {a.n_c}")
-    if study.random:
-        lines.append(f"    random: {study.random.runs} runs from seed {study.random.seed}")
-    lines.append(f"  nlp: {study.nlp.optimizer}, maxiter {study.nlp.maxiter}, tol {study.nlp.tol:g}")
-    lines.append(f"  outputs: {study.outputs.dir}")
-    return "\n".join(lines)
-
-
-def _fmt(v):
-    return "-" if v is None else (f"{v:g}" if np.isscalar(v) else str(v))
