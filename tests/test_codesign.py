@@ -319,3 +319,24 @@ def test_codesign_payload_is_at_least_the_fixed_designs(tmp_path):
         payload[name] = -out[name]["objective_refined"]
     assert payload["fixed"] > 0.0
     assert payload["codesign"] >= payload["fixed"]
+
+
+def test_engine_trade_study_reads_and_its_payload_subtracts_the_points_dry_mass():
+    """trade_ab_engine.yaml: 4 x 4 points of (peak Isp, engine scale); each point's study feeds the engine
+    scale through the vehicle group, and the payload figure of merit subtracts the vehicle's dry mass of the
+    solution (not a constant parameter)."""
+    from types import SimpleNamespace
+
+    from mdo.study.trade import _figure_of_merit
+    from mdo.study.trade_schema import point_study
+
+    st = load(str(ROOT / "studies" / "trade_ab_engine.yaml"))
+    tr = st.trade
+    assert tr.names == ["isp_peak", "ab_scale"] and len(tr.points) == 16
+    assert tr.figure_of_merit.minus == "m_dry" and tr.figure_of_merit.maximise
+    pt = point_study(st, tr, (3500.0, 1.4), "p")
+    assert pt.parameters["ab_scale"][0] == 1.4 and pt.parameters["isp_peak"] == (3500.0, "s")
+    assert pt.vehicle.design_variables == [] and pt.vehicle.feeds["mdot_max"] == "vehicle.mdot_max"
+    r = {"_report": SimpleNamespace(final_state={"rocket": {"m": 52000.0}}),
+         "solution": {"vehicle": {"m_dry": np.array([_dry_mass(300.0, 4e6, 1.4)])}}}
+    assert _figure_of_merit(tr, pt, r) == pytest.approx(52000.0 - _dry_mass(300.0, 4e6, 1.4), rel=1e-14)
