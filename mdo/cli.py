@@ -8,7 +8,9 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import signal
 import sys
+import threading
 
 
 from mdo.errors import InputError
@@ -190,9 +192,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminated(signum, frame):
+    # SIGTERM (kill, a batch system's time limit) leaves through the normal clean-up, as Ctrl-C does:
+    # atexit and finalizers free the FMU instances and delete their unzip folders.
+    raise SystemExit(128 + signum)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminated)
     if "OPENMDAO_WORKDIR" not in os.environ:
         # OpenMDAO's per-problem folders (coloring files) would otherwise land in the user's working directory
         import atexit

@@ -75,15 +75,20 @@ def extract(path: Path, dest: Path) -> None:
     root = Path(dest).resolve()
     try:
         with zipfile.ZipFile(path) as zf:
-            for info in zf.infolist():
+            infos = zf.infolist()
+            for info in infos:
                 target = (root / info.filename).resolve()
                 if info.filename.startswith("/") or "\\" in info.filename or \
                         (target != root and root not in target.parents):
-                    raise FMUError(f"archive member {info.filename!r} would be written outside the "
-                                   "unzip folder", file=str(path))
-                zf.extract(info, root)
+                    break
+            else:
+                for info in infos:
+                    zf.extract(info, root)
+                return
     except ZIP_ERRORS as exc:
         raise FMUError(f"damaged FMU archive, cannot extract it: {exc}", file=str(path)) from None
+    raise FMUError(f"archive member {info.filename!r} would be written outside the unzip folder",
+                   file=str(path))
 
 
 def binary_platforms(members: list[str]) -> list[str]:
