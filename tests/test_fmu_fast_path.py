@@ -356,3 +356,27 @@ def test_fast_path_survives_pickling(fmu3):
         assert np.array_equal(before[name], after[name])
     copy.close_instance()
     prob.cleanup()
+
+
+def test_without_the_fast_module_the_general_path_gives_the_same_bits(fmu3):
+    """mdo/fmu/fast.py is removable: with it gone (its import fails), the component takes the
+    general compute and its outputs are bit for bit those of the fast one."""
+    import subprocess
+    import sys
+
+    script = (
+        "import sys, numpy as np, openmdao.api as om\n"
+        "if sys.argv[2] == 'gone':\n"
+        "    sys.modules['mdo.fmu.fast'] = None  # import of the module fails, as if deleted\n"
+        "from mdo.fmu import FMUComponent\n"
+        "c = FMUComponent(fmu=sys.argv[1], num_nodes=7)\n"
+        "p = om.Problem(reports=False); p.model.add_subsystem('c', c); p.setup(); p.final_setup()\n"
+        "rng = np.random.default_rng(3)\n"
+        "ins = {'altitude': rng.uniform(0, 3e4, 7), 'mach': rng.uniform(0.2, 6, 7), 'throttle': rng.uniform(0, 1, 7)}\n"
+        "out = {}\n"
+        "c.compute(ins, out)\n"
+        "print(c.fast_compute is None, np.concatenate([out[k] for k in sorted(out)]).tobytes().hex())\n")
+    runs = {how: subprocess.run([sys.executable, "-c", script, str(fmu3), how], capture_output=True, text=True,
+                                timeout=120, check=True).stdout.split() for how in ("gone", "there")}
+    assert runs["gone"][0] == "True" and runs["there"][0] == "False"
+    assert runs["gone"][1] == runs["there"][1]
