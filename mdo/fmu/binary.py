@@ -70,19 +70,13 @@ def _check_elf(fh, head: bytes, size: int, fmu: Path, member: str) -> None:
         raise bad(f"the program headers ({phnum} at offset {phoff}) do not lie within the file")
     if shnum == 0 or shentsize < struct.calcsize(sh_fmt) or shoff + shnum * shentsize > size:
         raise bad(f"the section table ({shnum} entries at offset {shoff}) does not lie within the file")
-    fh.seek(phoff)
-    table = fh.read(phnum * phentsize)
-    for k in range(phnum):
-        f = struct.unpack_from(ph_fmt, table, k * phentsize)
-        p_type = f[0]
-        p_offset, p_filesz = (f[2], f[5]) if is64 else (f[1], f[4])
-        if p_type == _PT_LOAD and p_offset + p_filesz > size:
-            raise bad(f"segment {k} ends at byte {p_offset + p_filesz}, past the end of the file")
-    fh.seek(shoff)
-    table = fh.read(shnum * shentsize)
-    for k in range(shnum):
-        f = struct.unpack_from(sh_fmt, table, k * shentsize)
-        sh_type = f[1]
-        sh_offset, sh_size = f[4], f[5]
-        if sh_type != _SHT_NOBITS and sh_offset + sh_size > size:
-            raise bad(f"section {k} ends at byte {sh_offset + sh_size}, past the end of the file")
+    # Entries whose contents are read from the file: loaded segments, and every section but NOBITS.
+    tables = (("segment", phoff, phnum, phentsize, ph_fmt, (2, 5) if is64 else (1, 4), 0, lambda t: t == _PT_LOAD),
+              ("section", shoff, shnum, shentsize, sh_fmt, (4, 5), 1, lambda t: t != _SHT_NOBITS))
+    for kind, off, num, entsize, ent_fmt, (i_off, i_size), i_type, in_file in tables:
+        fh.seek(off)
+        table = fh.read(num * entsize)
+        for k in range(num):
+            f = struct.unpack_from(ent_fmt, table, k * entsize)
+            if in_file(f[i_type]) and f[i_off] + f[i_size] > size:
+                raise bad(f"{kind} {k} ends at byte {f[i_off] + f[i_size]}, past the end of the file")

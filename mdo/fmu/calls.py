@@ -165,15 +165,16 @@ class RawCalls:
 
     def _evaluate_loop(self):
         step = self._dostep
-        for j, (set_node, get_node) in enumerate(self._node_calls):
+        for calls in self._node_calls:
+            set_node, get_node = calls
             st = set_node()
             if st > 1:
-                self._fail(f"SetReal/SetFloat64 at node {j}", st)
+                self._fail(f"SetReal/SetFloat64 at node {self._node_calls.index(calls)}", st)
             if step is not None:
                 self._step()
             st = get_node()
             if st > 1:
-                self._fail(f"GetReal/GetFloat64 at node {j}", st)
+                self._fail(f"GetReal/GetFloat64 at node {self._node_calls.index(calls)}", st)
 
     def _nan_check(self):
         """NaN outputs where every input is finite are the FMU's failure: raise. NaN inputs give NaN

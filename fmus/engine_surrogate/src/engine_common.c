@@ -321,12 +321,10 @@ int engine_set_values(EngineInstance *e, const char *fn, const uint32_t vr[], si
     /* Inputs outside the model's domain: refused before anything changes, naming the first one. */
     for (k = 0, pos = 0; k < nvr; ++k) {
         int c = engine_input_index(e, vr[k]);
-        size_t i;
-        if (c >= 0)
-            for (i = 0; i < n; ++i)
-                if ((bad = engine_input_domain(c, values[pos + i])) != NULL)
-                    return engine_fail(e, "%s: %s[%lu] = %g is outside the model's domain (%s)", fn,
-                                       INPUT_NAME[c], (unsigned long)i, values[pos + i], bad);
+        size_t i = 0;
+        if (c >= 0 && (bad = engine_input_domain(c, values + pos, n, &i)) != NULL)
+            return engine_fail(e, "%s: %s[%lu] = %g is outside the model's domain (%s)", fn,
+                               INPUT_NAME[c], (unsigned long)i, values[pos + i], bad);
         pos += value_count(e, vr[k]);
     }
     for (k = 0, pos = 0; k < nvr; ++k) {

@@ -149,11 +149,16 @@ const char *engine_check_params(const EngineParams *p)
     return NULL;
 }
 
-const char *engine_input_domain(int c, double value)
+const char *engine_input_domain(int c, const double *values, size_t n, size_t *first)
 {
-    if (c == 1 && value < 0.0) return "Mach >= 0";
-    if (c == 2 && (value < -ENGINE_THROTTLE_MARGIN || value > 1.0 + ENGINE_THROTTLE_MARGIN))
-        return "0 <= throttle <= 1";
+    size_t i;
+    const double lo = c == 2 ? -ENGINE_THROTTLE_MARGIN : 0.0, hi = 1.0 + ENGINE_THROTTLE_MARGIN;
+    if (c == 0) return NULL;
+    for (i = 0; i < n; ++i)
+        if (values[i] < lo || (c == 2 && values[i] > hi)) {  /* false for NaN */
+            *first = i;
+            return c == 1 ? "Mach >= 0" : "0 <= throttle <= 1";
+        }
     return NULL;
 }
 

@@ -5,6 +5,8 @@
 #ifndef ENGINE_MODEL_H
 #define ENGINE_MODEL_H
 
+#include <stddef.h>
+
 #define ENGINE_N_IN 3  /* altitude [m], Mach [-], throttle [-] */
 #define ENGINE_N_OUT 3 /* thrust [N], fuel mass flow [kg/s], Isp [s] */
 
@@ -29,10 +31,10 @@ const char *engine_check_params(const EngineParams *p);
  * margin of ENGINE_THROTTLE_MARGIN for what callers do at a bound of [0, 1]: the central differences
  * of a propagation's sensitivities (steps of 1e-6 to 1e-5 of a control's scale), solvers that relax
  * bounds (IPOPT: 1e-8), the round-off of interpolated controls. NaN is inside: its outputs are NaN.
- * Returns 0 for a value inside the domain of input c (0 altitude, 1 Mach, 2 throttle), else a
- * static description of the domain. */
+ * For the n values of input c (0 altitude, 1 Mach, 2 throttle): 0 if all are inside the domain,
+ * else a static description of the domain, with *first the index of the first value outside. */
 #define ENGINE_THROTTLE_MARGIN 1e-3
-const char *engine_input_domain(int c, double value);
+const char *engine_input_domain(int c, const double *values, size_t n, size_t *first);
 
 /* Density [kg/m3] and speed of sound [m/s] at geometric altitude z [m] (US76 layers, C1 fit over
  * 86-125 km, relaxing exponential tail above, saturating continuation below -5 km), and
