@@ -55,7 +55,10 @@ class SingleODE:
     def set_params(self, pvals):
         self.N.set_params(self.ev, pvals, 1)
 
-    def __call__(self, x, u):
+    def __call__(self, x, u, t=None):
+        """t: the time since the phase's start (s), for an ODE with time inputs."""
+        if t is not None and self.N.time_inputs:
+            self.N.set_time(self.ev, np.array([float(t)]))
         out = np.empty((self.nx, 1))
         with np.errstate(all="ignore"):
             self.rhs(np.asarray(x, dtype=float).reshape(-1, 1), np.asarray(u, dtype=float).reshape(-1, 1), None, out)

@@ -43,7 +43,8 @@ def _needs_vectors(comp) -> bool:
 
 
 class FastODE:
-    """Evaluate ode_class(num_nodes=num_nodes, **ode_options) without run_model.
+    """Evaluate ode_class(num_nodes=num_nodes, **ode_options) without run_model (a Group, or a
+    single component).
 
     set_input(name, value) sets a promoted input; evaluate() runs every
     component; output(name) reads a promoted output. Values are in the units
@@ -53,7 +54,13 @@ class FastODE:
     def __init__(self, ode_class, ode_options: dict | None, num_nodes: int):
         self.num_nodes = int(num_nodes)
         opts = dict(ode_options or {})
-        prob = om.Problem(model=ode_class(num_nodes=self.num_nodes, **opts), reports=False)
+        ode = ode_class(num_nodes=self.num_nodes, **opts)
+        if not isinstance(ode, om.Group):
+            # a bare component is an ODE too: its variables keep their names as promoted names
+            model = om.Group()
+            model.add_subsystem("ode", ode, promotes=["*"])
+            ode = model
+        prob = om.Problem(model=ode, reports=False)
         prob.setup(check=False)
         prob.final_setup()
         self.problem = prob

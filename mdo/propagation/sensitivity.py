@@ -37,13 +37,16 @@ TangentRHS = Callable
 def propagate_tangent(fj: TangentRHS, x0: np.ndarray, S0: np.ndarray, dt: np.ndarray, plan: FixedStepPlan,
                       u: np.ndarray | None = None, du: np.ndarray | None = None,
                       ddt: np.ndarray | None = None, p_cols: slice | None = None,
-                      t0: np.ndarray | float = 0.0, flown: np.ndarray | None = None, rates: bool = False):
+                      t0: np.ndarray | float = 0.0, flown: np.ndarray | None = None, rates: bool = False,
+                      dt0: np.ndarray | None = None):
     """States and their tangents over one segment per lane.
 
     x0 (nx, B); S0 (B, nx, nd) the tangent of x0 along the nd directions; dt (B,); u (ntau, nu, B)
     the controls at plan.tau and du (ntau, B, nu, nd) their tangents; ddt (nd,) the tangent of
     the duration (the same for every lane); p_cols: the directions that are the parameters (Fp's
-    columns); flown (B,) int, steps flown by each lane in the nominal run (None: all).
+    columns); flown (B,) int, steps flown by each lane in the nominal run (None: all); dt0 (nd,)
+    the tangent of the start time t0 (a time-dependent ODE: fj then returns Ft (B, nx), the rates'
+    derivative w.r.t. the time, as a fifth value; a stage at t0 + tau dt moves by dt0 + tau ddt).
     Returns x_final (nx, B), S_final (B, nx, nd), rec (nx, nrec, B), S_rec (nrec, B, nx, nd)
     [, with rates=True the rates at every step end (nx, steps + 1, B) and their tangents
     (steps + 1, B, nx, nd)].
@@ -75,9 +78,14 @@ def propagate_tangent(fj: TangentRHS, x0: np.ndarray, S0: np.ndarray, dt: np.nda
     freeze = None if flown is None else np.asarray(flown)
 
     def stage(X, dX, ti, active):
-        k, Fx, Fu, Fp = fj(X, None if u is None else u[ti], times[ti])
+        k, Fx, Fu, Fp, *rest = fj(X, None if u is None else u[ti], times[ti])
         k = np.array(k, dtype=float, copy=True)
         dk = Fx @ dX
+        if rest and rest[0] is not None:
+            dtime = plan.tau[ti] * (np.zeros(nd) if ddt is None else np.asarray(ddt, dtype=float))
+            if dt0 is not None:
+                dtime = dtime + dt0
+            dk += rest[0][:, :, None] * dtime[None, None, :]
         if Fu is not None and du is not None:
             dk += Fu @ du[ti]
         if Fp is not None and p_cols is not None:

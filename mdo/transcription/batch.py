@@ -170,7 +170,7 @@ class BatchEvaluator:
                         np.ascontiguousarray(x0.transpose(0, 2, 1).reshape(nx, nseg * m)),
                         U[:, lanes].transpose(0, 2, 1, 3).reshape(nu, nseg * m, nc),
                         DT[lanes].T.reshape(nseg * m), _tile_dynamic(spec, pvals, nseg), peaks=True,
-                        flown=True)
+                        flown=True, t0=(np.cumsum(DT[lanes], axis=1) - DT[lanes]).T.reshape(nseg * m))
                     fr = fr.reshape(nseg, m)
                     a = x0.transpose(2, 0, 1)
                     b = xf.reshape(nx, nseg, m).transpose(1, 0, 2)
@@ -200,10 +200,11 @@ class BatchEvaluator:
             out[f"{pn}.design.t_duration"] = DT
             out[f"{pn}.propagate.t_unflown"] = (1.0 - FR.T) * DT
             start = np.concatenate([np.zeros((n, 1)), np.cumsum(DT, axis=1)[:, :-1]], axis=1)
-            out[f"{pn}.propagate.path:time"] = (start[:, :, None] + N.path_tau[None, None, :]
-                                                * DT[:, :, None]).reshape(n, -1)
+            out[f"{pn}.propagate.path:time_phase"] = (start[:, :, None] + N.path_tau[None, None, :]
+                                                      * DT[:, :, None]).reshape(n, -1)
+            out[f"{pn}.propagate.path:time"] = out[f"{pn}.propagate.path:time_phase"] + spec.initial_time
             # ODE outputs at the path points, for every output the ODE has
-            ev_out = self._path_ode(N, XP, UP, pv_all, groups, n)
+            ev_out = self._path_ode(N, XP, UP, pv_all, groups, n, DT)
             for abs_rel, arr in ev_out.items():
                 out[f"{pn}.ode.{abs_rel}"] = arr
             for prom, meta in N.cache.get(2).output_meta.items():
@@ -255,18 +256,18 @@ class BatchEvaluator:
         return groups
 
     @staticmethod
-    def _path_ode(N, XP, UP, pv_all, groups, n):
+    def _path_ode(N, XP, UP, pv_all, groups, n, DT):
         ev_all = {}
         if len(groups) == 1:
             # every candidate in one evaluation: a copy of each output is all that is needed
             (lanes, pvals), = groups
-            N.path_outputs(XP[..., lanes], UP[..., lanes], pvals, [])
+            N.path_outputs(XP[..., lanes], UP[..., lanes], pvals, [], DT[lanes])
             ev = N.cache.get(len(lanes) * N.nseg * N.npath)
             for abs_rel in ev.abs_outputs:
                 ev_all[abs_rel] = np.array(ev.abs_output(abs_rel), dtype=float).reshape(n, -1)
             return ev_all
         for lanes, pvals in groups:
-            N.path_outputs(XP[..., lanes], UP[..., lanes], pvals, [])  # leaves the outputs in the evaluator
+            N.path_outputs(XP[..., lanes], UP[..., lanes], pvals, [], DT[lanes])  # leaves the outputs in the evaluator
             ev = N.cache.get(len(lanes) * N.nseg * N.npath)
             for abs_rel in ev.abs_outputs:
                 arr = ev_all.setdefault(abs_rel, np.empty((n, N.nseg * N.npath)))

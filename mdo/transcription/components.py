@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import openmdao.api as om
 
-from mdo.transcription.numerics import PhaseNumerics
+from mdo.transcription.numerics import T0_KEY, PhaseNumerics
 
 
 def _grid(nseg, no, nw, row_stride=None, col_stride=None, shared_cols=False):
@@ -67,7 +67,9 @@ class PropagationComp(om.ExplicitComponent):
         self.add_input("t_duration", val=1.0, shape=(nseg,), units="s")
         for p in spec.params:
             self.add_input(f"parameters:{p.name}", val=p.val, shape=p.shape, units=p.units)
-        self.add_output("path:time", shape=(nseg * P,), units="s")
+        self.add_output("path:time", shape=(nseg * P,), units="s",
+                        desc="the phase's initial time plus the time since its start")
+        self.add_output("path:time_phase", shape=(nseg * P,), units="s", desc="time since the phase's start")
         self.add_output("t_unflown", shape=(nseg,), units="s", ref=spec.duration_ref,
                         desc="time of each segment not flown: the propagation left the model's domain")
         self._derivs = [p.name for p in spec.params if getattr(p, "derivs", False)]
@@ -118,12 +120,25 @@ class PropagationComp(om.ExplicitComponent):
             ins["t_duration"] = (np.array([nx + nu * nc]), True)
         self._outs, self._ins = outs, ins
         self._pairs = []
+        # a time-dependent ODE in multiple shooting: segment i starts at the sum of the durations
+        # before it, so its outputs depend on every earlier duration too (through its start time)
+        self._timed = N.time_dependent and not single
+        self._tri = {}
         for o, (yo, dep_state) in outs.items():
             for w, (zw, is_state_like) in ins.items():
                 if not dep_state and is_state_like:
                     continue  # interpolated controls depend on control nodes only
                 if single:
                     self.declare_partials(o, w)
+                elif self._timed and w == "t_duration":
+                    seg, r, j = (a.ravel() for a in np.meshgrid(np.arange(nseg), np.arange(yo.size),
+                                                                  np.arange(nseg), indexing="ij"))
+                    keep = j <= seg
+                    seg, r, j = seg[keep], r[keep], j[keep]
+                    self.declare_partials(o, w, rows=seg * yo.size + r, cols=j)
+                    self._tri[o] = (seg, yo[r], j == seg)
+                    self._pairs.append((o, w, yo, zw))
+                    continue
                 else:
                     rows, cols = _grid(nseg, yo.size, zw.size)
                     self.declare_partials(o, w, rows=rows, cols=cols)
@@ -146,6 +161,7 @@ class PropagationComp(om.ExplicitComponent):
                     cols.append(j)
                     vals.append(1.0 if j < i else tau[k])
         self.declare_partials("path:time", "t_duration", rows=rows, cols=cols, val=vals)
+        self.declare_partials("path:time_phase", "t_duration", rows=rows, cols=cols, val=vals)
         self.declare_partials("t_unflown", "t_duration", rows=np.arange(nseg), cols=np.arange(nseg))
 
     # -------------------------------------------------------------- helpers
@@ -169,6 +185,12 @@ class PropagationComp(om.ExplicitComponent):
             U = np.zeros((N.nseg, 0, N.nc))
         return N.ms_z(X0, U, np.asarray(inputs["t_duration"], dtype=float))
 
+    @staticmethod
+    def _starts(inputs):
+        """Each segment's start time since the phase's start."""
+        dt = np.asarray(inputs["t_duration"], dtype=float)
+        return np.cumsum(dt) - dt
+
     def _key(self, z, pv):
         return (z.tobytes(), tuple(np.asarray(pv[k]).tobytes() for k in sorted(pv)))
 
@@ -178,13 +200,13 @@ class PropagationComp(om.ExplicitComponent):
         pv = self._pvals(inputs)
         single = self.options["mode"] == "single"
         self._cache = None
-        if self.options["fd_in_compute"] and not self._derivs and not self._exact:
+        if self.options["fd_in_compute"] and not self._derivs and not self._exact and not self._timed:
             y, J, Jp = (N.ss_jacobian if single else N.ms_jacobian)(z, pv, ())
             self._cache = (self._key(z, pv), y, J, Jp)
         elif single:
             y = N.ss_eval_lanes(z[None, :], pv)[0]
         else:
-            y = N.ms_eval_lanes(z, pv)  # (nseg, ny)
+            y = N.ms_eval_lanes(z, pv, t0=self._starts(inputs))  # (nseg, ny)
         if single:
             for o, (yo, _) in self._outs.items():
                 outputs[o] = y[yo]
@@ -199,7 +221,8 @@ class PropagationComp(om.ExplicitComponent):
         dt = np.asarray(inputs["t_duration"], dtype=float)
         outputs["t_unflown"] = (1.0 - flown) * dt
         start = np.concatenate([[0.0], np.cumsum(dt)[:-1]])
-        outputs["path:time"] = (start[:, None] + N.path_tau[None, :] * dt[:, None]).ravel()
+        outputs["path:time_phase"] = (start[:, None] + N.path_tau[None, :] * dt[:, None]).ravel()
+        outputs["path:time"] = outputs["path:time_phase"] + float(getattr(N.spec, "initial_time", 0.0))
 
     def compute_partials(self, inputs, partials):
         N = self.options["numerics"]
@@ -211,9 +234,10 @@ class PropagationComp(om.ExplicitComponent):
         elif single:
             y, J, Jp = N.ss_jacobian(z, pv, self._derivs)
         elif self._exact:
-            y, J, Jp = N.ms_jacobian_exact(z, pv, self._derivs)
+            y, J, Jp = N.ms_jacobian_exact(z, pv, self._derivs, self._starts(inputs))
         else:
-            y, J, Jp = N.ms_jacobian(z, pv, self._derivs)
+            y, J, Jp = N.ms_jacobian(z, pv, self._derivs, self._starts(inputs))
+        Jt = Jp.pop(T0_KEY, None)
         if not np.all(np.isfinite(J)):
             raise om.AnalysisError(f"{self.pathname}: non-finite propagation derivatives")
         partials["t_unflown", "t_duration"] = 1.0 - (y[self._flown] if single else y[:, self._flown[0]])
@@ -225,6 +249,10 @@ class PropagationComp(om.ExplicitComponent):
                     partials[o, f"parameters:{pname}"] = jp[yo]
         else:
             for o, w, yo, zw in self._pairs:
+                if o in self._tri and w == "t_duration":
+                    seg, rows, own = self._tri[o]
+                    partials[o, w] = np.where(own, J[seg, rows, zw[0]], Jt[seg, rows, 0])
+                    continue
                 partials[o, w] = J[:, yo][:, :, zw].ravel()
             for pname, jp in Jp.items():
                 for o, (yo, _) in self._outs.items():

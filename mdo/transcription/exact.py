@@ -32,7 +32,7 @@ class SegmentTangents:
     def _wrt(self, param_derivs):
         N = self.N
         xs = [s.name for s in N.spec.states if s.in_ode]
-        return xs + list(N.spec.control_names) + list(param_derivs)
+        return xs + list(N.spec.control_names) + list(param_derivs) + [t[0] for t in N.time_inputs]
 
     def _ode_jacobian(self, nn, of, param_derivs):
         key = (nn, tuple(of), tuple(param_derivs))
@@ -53,7 +53,8 @@ class SegmentTangents:
             self._ode_jacobian(N.dense.size * nseg, names, tuple(param_derivs))
 
     def _split(self, jac, F, nd, param_derivs, p_off):
-        """F (len(of), ncol, nn) -> Fx (nn, n_of, nx), Fu (nn, n_of, nu), Fp (nn, n_of, np) | None."""
+        """F (len(of), ncol, nn) -> Fx (nn, n_of, nx), Fu (nn, n_of, nu), Fp (nn, n_of, np) | None,
+        Ft (nn, n_of) | None: the derivative w.r.t. the time (s), through every time input."""
         N = self.N
         Ft = F.transpose(2, 0, 1)
         nn, nof = Ft.shape[0], Ft.shape[1]
@@ -65,19 +66,30 @@ class SegmentTangents:
         Fp = None
         if param_derivs:
             Fp = np.concatenate([Ft[:, :, jac.columns[p]] for p in param_derivs], axis=2)
-        return Fx, Fu, Fp
+        Ftime = None
+        for name, fac, _ in N.time_inputs:
+            d = Ft[:, :, jac.columns[name].start] * fac
+            Ftime = d if Ftime is None else Ftime + d
+        return Fx, Fu, Fp, Ftime
 
     # ------------------------------------------------------------ the Jacobian
-    def jacobian(self, z, pvals, param_derivs=()):
+    def jacobian(self, z, pvals, param_derivs=(), t0=None):
+        """As PhaseNumerics.ms_jacobian (t0 and the T0_KEY entry of a time-dependent ODE included)."""
         N = self.N
         nseg, nz = z.shape
         nx, nu, nc = N.nx, N.nu, N.nc
         param_derivs = tuple(param_derivs)
         psize = [int(np.size(pvals[p])) for p in param_derivs]
         npar = sum(psize)
-        nd = nz + npar
-        p_cols = slice(nz, nd)
-        Y0 = N.ms_eval_lanes(z, pvals, raw=True)
+        timed = N.time_dependent
+        t0 = np.zeros(nseg) if t0 is None else np.asarray(t0, dtype=float)
+        nd = nz + npar + (1 if timed else 0)
+        p_cols = slice(nz, nz + npar)
+        e_t0 = None
+        if timed:
+            e_t0 = np.zeros(nd)
+            e_t0[-1] = 1.0
+        Y0 = N.ms_eval_lanes(z, pvals, raw=True, t0=t0)
         x0 = np.ascontiguousarray(z[:, :nx].T)
         U = z[:, nx:nx + nu * nc].reshape(nseg, nu, nc)
         dt = z[:, -1].copy()
@@ -98,6 +110,8 @@ class SegmentTangents:
                     ev.set_input(s.name, X[i])
             for j, c in enumerate(controls):
                 ev.set_input(c, u[j])
+            if timed:
+                N.set_time(ev, t)
             F = jac.evaluate()
             k = np.stack([np.asarray(d[key], dtype=float) for d, key in rate_slots])
             return (k,) + self._split(jac, F, nd, param_derivs, nz)
@@ -124,7 +138,7 @@ class SegmentTangents:
         want_rates = N.npeak > 0
         with np.errstate(all="ignore"):
             res = propagate_tangent(fj, x0, S0, dt, N.plan, ust if nu else None, dust if nu else None, ddt,
-                                    p_cols if npar else None, flown=flown, rates=want_rates)
+                                    p_cols if npar else None, t0=t0, flown=flown, rates=want_rates, dt0=e_t0)
         xf, S, rec, S_rec = res[:4]
         ny_raw = Y0.shape[1]
         J = np.zeros((nseg, ny_raw, nd))
@@ -140,7 +154,7 @@ class SegmentTangents:
             dh = ddt / steps
             dud = duall[ntau + P:]
             for pk, blk in zip(N.peaks, self._peak_tangents(rec, S_rec, R, dR, h, dh, uall[ntau + P:], dud,
-                                                           pvals, param_derivs, nd, nz)):
+                                                           pvals, param_derivs, nd, nz, t0, ddt, e_t0)):
                 K = blk.shape[2]
                 J[:, off:off + 2 * K] = blk.reshape(nseg, 2 * K, nd)
                 off += 2 * K
@@ -151,9 +165,12 @@ class SegmentTangents:
         for name, size in zip(param_derivs, psize):
             Jp[name] = N.reduce_jacobian(Y0, J[:, :, c0:c0 + size])
             c0 += size
+        if timed:
+            from mdo.transcription.numerics import T0_KEY
+            Jp[T0_KEY] = N.reduce_jacobian(Y0, J[:, :, nd - 1:nd])
         return N.reduce_lanes(Y0), N.reduce_jacobian(Y0, Jz), Jp
 
-    def _peak_tangents(self, rec, S_rec, R, dR, h, dh, ud, dud, pvals, param_derivs, nd, nz):
+    def _peak_tangents(self, rec, S_rec, R, dR, h, dh, ud, dud, pvals, param_derivs, nd, nz, t0, ddt, e_t0):
         """Per peak, the tangents (B, 2, K, nd) of its knot values and slopes (peaks.py)."""
         N = self.N
         D = N.dense
@@ -163,7 +180,7 @@ class SegmentTangents:
         names = [pk.source[1] for pk in N.peaks if pk.source[0] == "output"]
         if names:
             outputs = self._dense_output_tangents(names, rec, S_rec, R, dR, h, dh, ud, dud, pvals,
-                                                  param_derivs, nd, nz)
+                                                  param_derivs, nd, nz, t0, ddt, e_t0)
         for pk in N.peaks:
             kind, ref = pk.source
             if kind == "state":
@@ -178,7 +195,8 @@ class SegmentTangents:
         assert all(o.shape[0] == nb for o in out)
         return out
 
-    def _dense_output_tangents(self, names, rec, S_rec, R, dR, h, dh, ud, dud, pvals, param_derivs, nd, nz):
+    def _dense_output_tangents(self, names, rec, S_rec, R, dR, h, dh, ud, dud, pvals, param_derivs, nd, nz,
+                               t0, ddt, e_t0):
         """Tangents (F, B, nd) of ODE outputs at the dense points: the dense states' tangents (the
         Hermite interpolant of the step-end states and rates is linear in them) through the ODE
         Jacobian there."""
@@ -202,12 +220,18 @@ class SegmentTangents:
         for j, cn in enumerate(N.spec.control_names):
             ev.set_input(cn, np.ascontiguousarray(ud[:, j]).reshape(nn))
         N.set_params(ev, N._tiled_params(pvals, nb, D.size), nn)
+        dtd = h * D.steps
+        if e_t0 is not None:
+            N.set_time(ev, (t0[None, :] + D.tau[:, None] * dtd[None, :]).reshape(nn))
         with np.errstate(all="ignore"):
             F = jac.evaluate()
-        Fx, Fu, Fp = self._split(jac, F, nd, param_derivs, nz)                    # (nn, n_of, .)
+        Fx, Fu, Fp, Ft = self._split(jac, F, nd, param_derivs, nz)                # (nn, n_of, .)
         d = np.einsum("noi,nid->nod", Fx, dxd.reshape(nn, N.nx, nd))
         if Fu is not None:
             d += np.einsum("noj,njd->nod", Fu, dud.reshape(nn, N.nu, nd))
         if Fp is not None:
-            d[:, :, nz:] += Fp
+            d[:, :, nz:nz + Fp.shape[2]] += Fp
+        if Ft is not None:
+            dtime = (e_t0[None, :] + D.tau[:, None] * ddt[None, :])                # (F, nd)
+            d += Ft[:, :, None] * np.repeat(dtime, nb, axis=0)[:, None, :]
         return {name: d[:, k].reshape(D.size, nb, nd) for k, name in enumerate(names)}

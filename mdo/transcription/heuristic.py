@@ -90,11 +90,11 @@ def heuristic_guess(traj, laws: dict, initial: dict, parameters: dict | None = N
         def ctl(t, _t0=t_start, _law=law):
             return np.array([_law.value(c, t - _t0) for c in cn])
 
-        def f(t, x):
-            return rhs1(x, ctl(t))
+        def f(t, x, _t0=t_start):
+            return rhs1(x, ctl(t), t - _t0)
 
-        def vals(t, x):
-            rhs1(x, ctl(t))
+        def vals(t, x, _t0=t_start):
+            rhs1(x, ctl(t), t - _t0)
             v = rhs1.outputs(out_names)
             v.update(zip(spec.state_names, x))
             v.update(zip(cn, ctl(t)))

@@ -49,8 +49,8 @@ def simulate(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20, cha
             dt = float(d["t_duration"][i])
             ctl = SegmentControls(U, t0, dt, spec.control_interp) if spec.controls else (lambda t: np.zeros(0))
 
-            def f(t, xx, _c=ctl):
-                return rhs1(xx, _c(t))
+            def f(t, xx, _c=ctl, _tp=t_phase0):
+                return rhs1(xx, _c(t), t - _tp)
 
             tt = np.linspace(t0, t0 + dt, points_per_segment)
             # a diverged NLP iterate (non-finite start, integration failure) gives NaN, status -1
@@ -64,7 +64,7 @@ def simulate(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20, cha
                 else:
                     status = -1
             out.append({"phase": pn, "segment": i, "t": tt, "x": xs, "x_start": x.copy(),
-                        "x_end": x_end, "x_start_own": x0_own, "controls": ctl,
+                        "x_end": x_end, "x_start_own": x0_own, "controls": ctl, "t_phase_start": t_phase0,
                         "nfev": nfev, "status": status})
             x = x_end.copy()
             t0 += dt
@@ -91,6 +91,8 @@ def time_history(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20)
         for j, c in enumerate(spec.controls):
             ev.set_input(c.name, u[j])
         N.set_params(ev, N.param_values(guess.get("parameters")), nt)
+        if N.time_inputs:
+            N.set_time(ev, sg["t"] - sg["t_phase_start"])
         with np.errstate(all="ignore"):
             ev.evaluate()
         row = {"time": sg["t"], "phase": np.full(nt, sg["phase"], dtype=object),

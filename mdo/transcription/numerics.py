@@ -42,6 +42,12 @@ def _rate_units(meta):
     return simplify_unit(f"({u})*s")
 
 
+#: ODE inputs that receive the time (dymos's names)
+TIME_INPUTS = ("time", "time_phase")
+#: key of the derivatives w.r.t. each lane's start time in the Jp dict of ms_jacobian (time-dependent ODEs)
+T0_KEY = "@t0"
+
+
 # A step below this fraction of |value| loses the difference to rounding (about eps/fraction
 # relative): it keeps the step sound for a variable whose ref is far below its magnitude.
 _FD_MIN_REL = 1e-3
@@ -159,6 +165,18 @@ class PhaseNumerics:
             p.val = np.broadcast_to(np.asarray(p.val, dtype=float), p.shape).copy()
             if p.units is None:
                 p.units = ins[p.name]["units"]
+        # a time-dependent ODE: 'time' (the phase's initial time plus the time since its start) and
+        # 'time_phase' (the time since the phase's start), as dymos names them, fed where declared
+        self.time_inputs = []
+        for name in TIME_INPUTS:
+            if name in ins and name not in spec.control_names and name not in spec.param_names \
+                    and name not in spec.state_names:
+                fac, off = (1.0, 0.0)
+                units = ins[name]["units"]
+                if units is not None and units != "s":
+                    from openmdao.utils.units import unit_conversion
+                    fac, off = unit_conversion("s", units)
+                self.time_inputs.append((name, fac, off))
         known = set(spec.state_names) | set(spec.control_names) | set(outs)
         for pc in spec.path_constraints + spec.boundary_constraints:
             if pc.name not in known:
@@ -174,6 +192,17 @@ class PhaseNumerics:
             raise InputError(f"segment duration bounds are inconsistent: lower {spec.duration_lower} "
                              f"> upper {spec.duration_upper}", key="duration")
 
+    @property
+    def time_dependent(self) -> bool:
+        return bool(self.time_inputs)
+
+    def set_time(self, ev, t_phase):
+        """Feed the ODE's time inputs: t_phase (s since the phase's start, one value per node)."""
+        t0 = float(getattr(self.spec, "initial_time", 0.0))
+        for name, fac, off in self.time_inputs:
+            t = t_phase + t0 if name == "time" and t0 != 0.0 else t_phase
+            ev.set_input(name, t if (fac == 1.0 and off == 0.0) else (np.asarray(t) + off) * fac)
+
     def _rhs(self, nb):
         r = self._rhs_cache.get(nb)
         if r is None:
@@ -181,6 +210,12 @@ class PhaseNumerics:
             rhs = ev.kernel([s.name if s.in_ode else None for s in self.spec.states],
                             [c.name for c in self.spec.controls],
                             [s.rate_source for s in self.spec.states])
+            if self.time_inputs:
+                kernel, set_time = rhs, self.set_time
+
+                def rhs(x, u, t, out):  # the stage times t are times since the phase's start
+                    set_time(ev, t)
+                    return kernel(x, u, t, out)
             r = (ev, rhs)
             self._rhs_cache[nb] = r
         return r
@@ -240,17 +275,18 @@ class PhaseNumerics:
         both = self.both_interp.evaluate_nodes_first(ut, None if d is None else d.transpose(order))
         return tuple(np.split(both, self._tau_split))
 
-    def propagate(self, x0, U, dt, pvals, peaks=False, flown=False):
+    def propagate(self, x0, U, dt, pvals, peaks=False, flown=False, t0=0.0):
         """x0 (nx, B), U (nu, B, nc), dt (B,) -> xf (nx, B), xpath (nx, P, B), upath (nu, P, B)
         [, with peaks=True the interval peaks (npeak, P - 1, B) of self.peaks]
-        [, with flown=True the fraction of each lane's segment flown (B,), 1 unless stopped]."""
-        xf, xp, up, q, fr = self._propagate_samples(x0, U, dt, pvals, samples=peaks)
+        [, with flown=True the fraction of each lane's segment flown (B,), 1 unless stopped].
+        t0: each lane's start time since the phase's start (s; read by a time-dependent ODE only)."""
+        xf, xp, up, q, fr = self._propagate_samples(x0, U, dt, pvals, samples=peaks, t0=t0)
         res = (xf, xp, up)
         if peaks:
             res += (np.empty((0, self.npath - 1, x0.shape[1])) if q is None else self._lane_peaks(q),)
         return res + (fr,) if flown else res
 
-    def _propagate_samples(self, x0, U, dt, pvals, samples=True):
+    def _propagate_samples(self, x0, U, dt, pvals, samples=True, t0=0.0):
         """propagate() with the peaks' raw knot data (list per peak of (2, K, B); None without peaks)
         and the fractions flown."""
         nb = x0.shape[1]
@@ -260,7 +296,7 @@ class PhaseNumerics:
         if self.nu:
             with np.errstate(all="ignore"):
                 controls = self.controls_at_times(U)
-        return self._advance(ev, rhs, x0, dt, controls, pvals if (samples and self.npeak) else None)
+        return self._advance(ev, rhs, x0, dt, controls, pvals if (samples and self.npeak) else None, t0)
 
     def _raw_base(self, single):
         """Lane outputs before the peaks' blocks: states, path states and controls, fraction flown."""
@@ -312,7 +348,7 @@ class PhaseNumerics:
             out[k] = peak(a[0].T, a[1].T, self.dense.windows(pk.on_steps), pk.kind)[0].T
         return out
 
-    def _advance(self, ev, rhs, x0, dt, controls, pvals=None):
+    def _advance(self, ev, rhs, x0, dt, controls, pvals=None, t0=0.0):
         """One segment for every lane; the parameters are already in the ODE evaluator ev.
 
         controls: (at the stage times (m, nu, B), at the path points (P, nu, B)[, dense]), or None.
@@ -331,7 +367,7 @@ class PhaseNumerics:
             want = pvals is not None and self.npeak
             rates = np.empty((self.nx, self.plan.steps + 1, nb)) if want else None
             n_flown = np.empty(nb, dtype=int)
-            xf, rec = propagate_fixed(rhs, x0, dt, self.plan, ust, rates=rates, flown=n_flown,
+            xf, rec = propagate_fixed(rhs, x0, dt, self.plan, ust, t0=t0, rates=rates, flown=n_flown,
                                       domain=self._domain(ev))
             frac = n_flown / self.plan.steps
             # non-finite inputs are no trajectory at all: they stay non-finite (stopping would
@@ -349,7 +385,7 @@ class PhaseNumerics:
             q = None
             if want:
                 ud = controls[2] if self.nu else np.zeros((self.dense.size, 0, nb))
-                q = self._dense_samples(rec, rates, ud, dt, pvals)
+                q = self._dense_samples(rec, rates, ud, dt, pvals, t0)
         return xf, xpath, upath, q, frac
 
     def _tiled_params(self, pvals, nb, npts):
@@ -360,7 +396,7 @@ class PhaseNumerics:
             out[p.name] = np.tile(v.ravel(), npts) if (p.dynamic and v.size == nb and nb > 1) else v
         return out
 
-    def _dense_samples(self, rec, rates, ud, dt, pvals):
+    def _dense_samples(self, rec, rates, ud, dt, pvals, t0=0.0):
         """The peaks' knot data from the states rec and rates (nx, steps + 1, B) at every step end
         (the propagation's own) and the controls at the dense points ud (F, nu, B): per peak
         (2, K, B), values V and slopes S per knot spacing (see peaks.py)."""
@@ -380,6 +416,8 @@ class PhaseNumerics:
             for j, c in enumerate(self.spec.controls):
                 ev.set_input(c.name, np.ascontiguousarray(ud[:, j]).reshape(nn))
             self.set_params(ev, self._tiled_params(pvals, nb, D.size), nn)
+            if self.time_inputs:
+                self.set_time(ev, (t0 + D.tau[:, None] * np.asarray(dt, dtype=float)[None, :]).reshape(nn))
             ev.evaluate()
             outputs = {n: np.asarray(ev.output(n)).reshape(D.size, nb) for n in names}
         res = []
@@ -428,10 +466,13 @@ class PhaseNumerics:
             with np.errstate(all="ignore"):
                 ctl = self.controls_at_times(U)  # each (n_eval, nseg, nu, B)
         x = xinit
+        t0 = np.zeros(nb)
         for i in range(self.nseg):
             X0[i] = x
             c = tuple(a[:, i] for a in ctl) if self.nu else None
-            XF[i], XP[i], UP[i], q, FR[i] = self._advance(ev, rhs, x, DT[:, i], c, pvals if samples else None)
+            XF[i], XP[i], UP[i], q, FR[i] = self._advance(ev, rhs, x, DT[:, i], c, pvals if samples else None,
+                                                          t0.copy())
+            t0 = t0 + DT[:, i]
             if samples:
                 for a, b in zip(Q, q):
                     a[i] = b
@@ -445,15 +486,16 @@ class PhaseNumerics:
         nx, nu, nc, P = self.nx, self.nu, self.nc, self.npath
         return nx + nu * nc + 1, nx + nx * P + nu * P + 1 + self.npeak * (P - 1)  # with the peaks reduced
 
-    def ms_eval_lanes(self, Z, pvals, raw=False):
+    def ms_eval_lanes(self, Z, pvals, raw=False, t0=0.0):
         """Z (B, nz) per-lane segment inputs -> Y (B, ny); raw=True keeps the dense samples of the
-        interval peaks in place of the peaks (reduce_lanes turns them into the peaks)."""
+        interval peaks in place of the peaks (reduce_lanes turns them into the peaks); t0 as in
+        propagate."""
         nx, nu, nc = self.nx, self.nu, self.nc
         nb = Z.shape[0]
         x0 = np.ascontiguousarray(Z[:, :nx].T)
         U = Z[:, nx:nx + nu * nc].reshape(nb, nu, nc).transpose(1, 0, 2)
         dt = Z[:, -1].copy()
-        xf, xp, up, q, fr = self._propagate_samples(x0, U, dt, pvals)
+        xf, xp, up, q, fr = self._propagate_samples(x0, U, dt, pvals, t0=t0)
         parts = [xf.T, xp.transpose(2, 0, 1).reshape(nb, -1), up.transpose(2, 0, 1).reshape(nb, -1), fr[:, None]]
         parts += [a.transpose(2, 0, 1).reshape(nb, -1) for a in (q or [])]  # (B, 2, K) per peak
         Y = np.concatenate(parts, axis=1)
@@ -511,32 +553,44 @@ class PhaseNumerics:
         s = np.where(kink, side, 0.0)[..., None]
         return np.where(s > 0, fwd, np.where(s < 0, bwd, central))
 
-    def ms_jacobian(self, z, pvals, param_derivs=()):
+    def ms_jacobian(self, z, pvals, param_derivs=(), t0=None):
         """Central differences of every segment, all perturbed copies in one batch.
 
         Returns y (nseg, ny), J (nseg, ny, nz) and, per parameter name in
-        param_derivs, Jp (nseg, ny, size).
+        param_derivs, Jp (nseg, ny, size). t0 (nseg,): each segment's start time since the
+        phase's start; for a time-dependent ODE, Jp[T0_KEY] (nseg, ny, 1) is the derivative
+        w.r.t. it (the component chains it into the earlier segments' durations).
         """
         nseg, nz = z.shape
         h = fd_steps(self.spec.fd_step, z, self.ms_scale()[None, :])
         eye = np.eye(nz)
-        # lanes: [nominal] + [seg, col, +/-]
+        # lanes: [nominal] + [seg, col, +/-] (+ [seg, start time +/-])
         pert = np.stack([eye, -eye], axis=1)[None] * h[:, :, None, None]  # (nseg, nz, 2, nz)
         Zp = (z[:, None, None, :] + pert).reshape(-1, nz)
         Zall = np.concatenate([z, Zp], axis=0)
-        Y = self.ms_eval_lanes(Zall, pvals, raw=True)
+        timed = self.time_dependent
+        t0 = np.zeros(nseg) if t0 is None else np.asarray(t0, dtype=float)
+        T0 = 0.0
+        if timed:
+            ht = self.spec.fd_step * self.spec.duration_ref
+            Zall = np.concatenate([Zall, z, z], axis=0)
+            T0 = np.concatenate([t0, np.repeat(t0, 2 * nz), t0 + ht, t0 - ht])
+        Y = self.ms_eval_lanes(Zall, pvals, raw=True, t0=T0)
         y0 = Y[:nseg]
-        Yp = Y[nseg:].reshape(nseg, nz, 2, -1)
+        Yp = Y[nseg:nseg + nseg * nz * 2].reshape(nseg, nz, 2, -1)
         side = self._control_sides(z, h, self.nx, self.nc)
         J = self._differences(y0, Yp[:, :, 0], Yp[:, :, 1], h, side).transpose(0, 2, 1)
-        Jp = self._param_jacobian(lambda pv: self.ms_eval_lanes(z, pv, raw=True), pvals, param_derivs)
+        Jp = self._param_jacobian(lambda pv: self.ms_eval_lanes(z, pv, raw=True, t0=t0), pvals, param_derivs)
+        if timed:
+            Yt = Y[nseg + nseg * nz * 2:]
+            Jp[T0_KEY] = ((Yt[:nseg] - Yt[nseg:]) / (2 * ht))[:, :, None]
         Jp = {k: self.reduce_jacobian(y0, v) for k, v in Jp.items()}
         return self.reduce_lanes(y0), self.reduce_jacobian(y0, J), Jp
 
-    def ms_jacobian_exact(self, z, pvals, param_derivs=()):
+    def ms_jacobian_exact(self, z, pvals, param_derivs=(), t0=None):
         """ms_jacobian by forward sensitivities of the RK map with the ODE's own partials
         (mdo.transcription.exact): the derivative of exactly what ms_eval_lanes computes."""
-        return self.exact_tangents().jacobian(z, pvals, param_derivs)
+        return self.exact_tangents().jacobian(z, pvals, param_derivs, t0)
 
     def exact_tangents(self):
         if self._tangents is None:
@@ -609,8 +663,9 @@ class PhaseNumerics:
         return self.reduce_lanes(y0, single=True)[0], self.reduce_jacobian(y0, J[None], single=True)[0], Jp
 
     # ------------------------------------------------------------ path ODE
-    def path_outputs(self, XP, UP, pvals, names):
-        """Evaluate ODE outputs at path points. XP (nseg, nx, P, B) -> {name: (B, nseg*P)}."""
+    def path_outputs(self, XP, UP, pvals, names, DT=None):
+        """Evaluate ODE outputs at path points. XP (nseg, nx, P, B) -> {name: (B, nseg*P)}; DT (B, nseg)
+        the durations (the path times of a time-dependent ODE)."""
         nseg, nx, P, nb = XP.shape
         nn = nb * nseg * P
         ev = self.cache.get(nn)
@@ -625,6 +680,13 @@ class PhaseNumerics:
             if p.dynamic:
                 v = np.repeat(v.ravel(), nseg * P) if v.size == nb else np.full(nn, v.ravel()[0])
             ev.set_input(p.name, v)
+        if self.time_inputs:
+            if DT is None:
+                raise InputError("path_outputs of a time-dependent ODE needs the segment durations",
+                                 key="DT")
+            DT = np.asarray(DT, dtype=float).reshape(nb, nseg)
+            start = np.cumsum(DT, axis=1) - DT
+            self.set_time(ev, (start[:, :, None] + self.path_tau[None, None, :] * DT[:, :, None]).reshape(nn))
         with np.errstate(all="ignore"):
             ev.evaluate()
         return {n: np.array(ev.output(n)).reshape(nb, -1) for n in names}

@@ -24,11 +24,14 @@ class Phase(om.Group):
     RK step of the dense output on which path constraints with enforce='intervals' are taken.
     derivatives: the propagation's partials in multiple shooting, 'exact' (forward sensitivities
     of the RK map with the ODE's own partials) or 'fd' (central differences); single shooting
-    always uses central differences."""
+    always uses central differences. initial_time (s): the phase's start time. An ODE input named
+    'time' receives initial_time plus the time since the phase's start, one named 'time_phase'
+    the time since the phase's start (dymos's names), at every stage and path point."""
 
     def __init__(self, ode_class, ode_options=None, num_segments=4, num_control_nodes=3,
                  steps_per_segment=10, method="bs3", control_interp="pchip", num_path_points=None,
-                 fd_step=1e-5, fd_in_compute=False, dense_samples_per_step=4, derivatives="fd", **kwargs):
+                 fd_step=1e-5, fd_in_compute=False, dense_samples_per_step=4, derivatives="fd",
+                 initial_time=0.0, **kwargs):
         super().__init__(**kwargs)
         self.fd_in_compute = fd_in_compute
         if derivatives not in ("fd", "exact"):
@@ -43,7 +46,8 @@ class Phase(om.Group):
                               num_segments=num_segments, num_control_nodes=num_control_nodes,
                               steps_per_segment=steps_per_segment, method=method,
                               control_interp=control_interp, num_path_points=num_path_points,
-                              fd_step=fd_step, dense_samples_per_step=dense_samples_per_step)
+                              fd_step=fd_step, dense_samples_per_step=dense_samples_per_step,
+                              initial_time=float(initial_time))
         self.mode = "multiple"  # the Trajectory sets this before setup
         self.is_first = True
         self.bounds_as_constraints = False  # the Trajectory sets this before setup
@@ -166,6 +170,8 @@ class Phase(om.Group):
             if nseg > 1 and c.continuity:
                 self.connect(f"design.controls:{c.name}", f"continuity.controls:{c.name}")
         self.connect("design.t_duration", "propagate.t_duration")
+        for name, _, _ in N.time_inputs:
+            self.connect(f"propagate.path:{name}", f"ode.{name}")
         for s in spec.states:
             if s.in_ode:
                 self.connect(f"propagate.path:states:{s.name}", f"ode.{s.name}")

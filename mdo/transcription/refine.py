@@ -67,7 +67,7 @@ def certify(report: RefinementReport, final_tolerances: dict, max_violation: flo
     return reasons
 
 
-def _ode_values(ph, x, u, params, names):
+def _ode_values(ph, x, u, params, names, t=None):
     N = ph.numerics
     spec = ph.spec
     nt = x.shape[1]
@@ -78,18 +78,20 @@ def _ode_values(ph, x, u, params, names):
     for j, c in enumerate(spec.controls):
         ev.set_input(c.name, np.ascontiguousarray(u[j]))
     N.set_params(ev, N.param_values(params), nt)
+    if N.time_inputs:
+        N.set_time(ev, np.asarray(t, dtype=float).reshape(nt))  # the time since the phase's start
     with np.errstate(all="ignore"):
         ev.evaluate()
     return {n: np.asarray(ev.output(n)).ravel() for n in names}
 
 
-def _values(ph, x, u, params, name):
+def _values(ph, x, u, params, name, t=None):
     spec = ph.spec
     if name in spec.state_names:
         return x[spec.state_names.index(name)]
     if name in spec.control_names:
         return u[spec.control_names.index(name)]
-    return _ode_values(ph, x, u, params, [name])[name]
+    return _ode_values(ph, x, u, params, [name], t)[name]
 
 
 def refine(traj, guess, method="DOP853", rtol=1e-9, samples_per_segment=50) -> RefinementReport:
@@ -122,9 +124,10 @@ def refine(traj, guess, method="DOP853", rtol=1e-9, samples_per_segment=50) -> R
         xe = segs[-1]["x_end"][:, None]
         ue = u[:, -1:]
         xs, us = segs[0]["x_start"][:, None], u[:, :1]
+        tp = np.concatenate([s["t"] for s in segs]) - segs[0]["t_phase_start"]  # since the phase's start
         for bc in spec.boundary_constraints:
-            xx, uu = (xe, ue) if bc.loc == "final" else (xs, us)
-            val = float(_values(ph, xx, uu, params, bc.name)[0])
+            xx, uu, tt = (xe, ue, tp[-1:]) if bc.loc == "final" else (xs, us, tp[:1])
+            val = float(_values(ph, xx, uu, params, bc.name, tt)[0])
             if bc.equals is not None:
                 rep.final_errors.append((pn, f"{bc.loc}:{bc.name}", val, float(bc.equals), val - float(bc.equals)))
             else:
@@ -140,7 +143,7 @@ def refine(traj, guess, method="DOP853", rtol=1e-9, samples_per_segment=50) -> R
             checks.setdefault((pc.name, pc.lower, pc.upper), pc.ref)
         checks = [(n, lo, hi, ref) for (n, lo, hi), ref in checks.items()]
         for name, lo, hi, ref in checks:
-            v = _values(ph, x, u, params, name)
+            v = _values(ph, x, u, params, name, tp)
             for kind, bnd in (("lower", lo), ("upper", hi)):
                 if bnd is None:
                     continue

@@ -127,6 +127,7 @@ class PhaseSpec:
     duration_ref: float = 1.0
     fd_step: float = 1e-6
     dense_samples_per_step: int = 4
+    initial_time: float = 0.0  # s: the ODE's 'time' input is this plus 'time_phase'
     states: list[StateSpec] = field(default_factory=list)
     controls: list[ControlSpec] = field(default_factory=list)
     params: list[ParamSpec] = field(default_factory=list)

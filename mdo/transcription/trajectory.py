@@ -146,7 +146,9 @@ class Trajectory(om.Group):
             ph.mode = self.transcription
             ph.is_first = name not in linked_b
             ph.bounds_as_constraints = self.bounds_as_constraints
-            self.add_subsystem(name, ph, promotes_inputs=["parameters:*"])
+            # a phase without parameters has nothing to promote (OpenMDAO rejects a pattern that
+            # matches nothing)
+            self.add_subsystem(name, ph, promotes_inputs=["parameters:*"] if ph.spec.params else [])
         params = {}
         for ph in self.phases.values():
             for p in ph.numerics.spec.params:

@@ -1,0 +1,199 @@
+"""Any OpenMDAO ODE in a phase: a bare component (not a Group), a phase without parameters, and a
+time-dependent ODE (dymos's `time` and `time_phase` inputs) with known solutions, in both
+transcriptions and with both kinds of propagation derivatives."""
+import numpy as np
+import openmdao.api as om
+import pytest
+
+from mdo.transcription.guess import set_guess, single_to_multiple
+from mdo.transcription.history import time_history
+from mdo.transcription.phase import Phase
+from mdo.transcription.refine import refine
+from mdo.transcription.trajectory import Trajectory
+from test_sensitivities import _rel, _richardson_totals
+
+
+class Push(om.ExplicitComponent):
+    """x' = u: a bare component, no parameters."""
+
+    def initialize(self):
+        self.options.declare("num_nodes", types=int)
+
+    def setup(self):
+        nn = self.options["num_nodes"]
+        self.add_input("u", shape=(nn,), units="m/s")
+        self.add_output("xdot", shape=(nn,), units="m/s", tags=["dymos.state_rate_source:x",
+                                                                "dymos.state_units:m"])
+        ar = np.arange(nn)
+        self.declare_partials("xdot", "u", rows=ar, cols=ar, val=1.0)
+
+    def compute(self, inputs, outputs):
+        outputs["xdot"] = inputs["u"]
+
+
+@pytest.mark.parametrize("derivatives", ["exact", "fd"])
+def test_a_bare_component_without_parameters_is_an_ode(derivatives):
+    """Minimum time to x = 1 at |u| <= 1 from rest: T = 1."""
+    traj = Trajectory(transcription="multiple")
+    ph = Phase(Push, num_segments=2, num_control_nodes=3, steps_per_segment=4, derivatives=derivatives)
+    ph.add_state("x", fix_initial=True)
+    ph.add_control("u", lower=-1.0, upper=1.0, val=0.5)
+    ph.set_duration_bounds(0.05, 2.0)
+    ph.add_boundary_constraint("x", loc="final", equals=1.0)
+    traj.add_phase("p", ph)
+    traj.set_objective(time_weight=1.0)
+    p = om.Problem(model=traj, reports=False)
+    p.driver = om.ScipyOptimizeDriver(optimizer="SLSQP", tol=1e-10, disp=False)
+    p.setup()
+    p.set_val("p.design.t_duration", [0.5, 0.5])
+    p.set_val("p.design.states:x", [0.0, 0.25])
+    p.run_driver()
+    assert p.driver.result.success
+    assert p.get_val("p.design.t_duration").sum() == pytest.approx(1.0, abs=1e-8)
+
+
+class Drift(om.ExplicitComponent):
+    """x' = u + time (or time_phase), c' = u^2 / 2: the time enters the dynamics."""
+
+    def initialize(self):
+        self.options.declare("num_nodes", types=int)
+        self.options.declare("clock", default="time")
+        self.options.declare("units", default="s")
+
+    def setup(self):
+        nn = self.options["num_nodes"]
+        clock = self.options["clock"]
+        self.add_input("u", shape=(nn,))
+        self.add_input(clock, shape=(nn,), units=self.options["units"])
+        self.add_output("xdot", shape=(nn,), tags=["dymos.state_rate_source:x"])
+        self.add_output("cdot", shape=(nn,), tags=["dymos.state_rate_source:c"])
+        ar = np.arange(nn)
+        self.declare_partials("xdot", "u", rows=ar, cols=ar, val=1.0)
+        # the clock in minutes: d xdot / d clock = 60 so that xdot = u + t in seconds
+        self._k = 60.0 if self.options["units"] == "min" else 1.0
+        self.declare_partials("xdot", clock, rows=ar, cols=ar, val=self._k)
+        self.declare_partials("cdot", "u", rows=ar, cols=ar)
+
+    def compute(self, inputs, outputs):
+        outputs["xdot"] = inputs["u"] + self._k * inputs[self.options["clock"]]
+        outputs["cdot"] = 0.5 * inputs["u"] ** 2
+
+    def compute_partials(self, inputs, partials):
+        partials["cdot", "u"] = inputs["u"]
+
+
+def _drift_problem(transcription, derivatives, clock="time", t_initial=1.0, units="s", driver=True,
+                   interp="pchip"):
+    """x(0) = 0 to x(1) = 1 + int of the clock over the phase, minimum int u^2 / 2: u = 1/2, J = 1/8
+    (ignoring the clock would give J = 1/2 - (the clock's integral)... not 1/8)."""
+    traj = Trajectory(transcription=transcription)
+    ph = Phase(Drift, {"clock": clock, "units": units}, num_segments=3, num_control_nodes=3,
+               steps_per_segment=4, method="rk4", derivatives=derivatives, initial_time=t_initial,
+               control_interp=interp)
+    ph.add_state("x", fix_initial=True)
+    ph.add_state("c", fix_initial=True)
+    ph.add_control("u", val=0.2)
+    ph.set_duration_bounds(1.0 / 3.0, 1.0 / 3.0)
+    # the clock's integral over [t0, t0 + 1]: t0 + 1/2 for time, 1/2 for time_phase
+    clock_int = (t_initial if clock == "time" else 0.0) + 0.5
+    ph.add_boundary_constraint("x", loc="final", equals=0.5 + clock_int)
+    traj.add_phase("p", ph)
+    traj.set_objective("p", "c", loc="final")
+    p = om.Problem(model=traj, reports=False)
+    if driver:
+        # finite-difference propagation derivatives: SLSQP cycles on their noise below ~1e-8
+        p.driver = om.ScipyOptimizeDriver(optimizer="SLSQP", tol=1e-12 if derivatives == "exact" else 1e-8,
+                                          disp=False)
+        p.driver.declare_coloring()
+    p.setup()
+    return p, traj
+
+
+def _drift_guess(u=0.2):
+    return {"initial": {"x": 0.0, "c": 0.0}, "parameters": {},
+            "phases": {"p": {"controls": {"u": np.array([[u, u + 0.1, u + 0.3]] * 3)},
+                             "t_duration": np.full(3, 1.0 / 3.0)}}}
+
+
+@pytest.mark.parametrize("clock,t_initial,units", [("time", 1.0, "s"), ("time", 2.5, "min"),
+                                                    ("time_phase", 3.0, "s")])
+def test_a_time_dependent_ode_propagates_its_known_solution(clock, t_initial, units):
+    """u fixed: x(t) = int u + int clock, exact for RK4 (Simpson's rule on a quadrature: the
+    integrand is piecewise linear with its knots on step ends)."""
+    p, traj = _drift_problem("multiple", "exact", clock, t_initial, units, driver=False, interp="linear")
+    set_guess(p, traj, single_to_multiple(traj, _drift_guess()))
+    p.run_model()
+    np.testing.assert_allclose(p.get_val("p.continuity.defects:x"), 0.0, atol=1e-13)
+    t = p.get_val("p.propagate.path:time_phase")
+    start = t_initial if clock == "time" else 0.0
+    nodes = np.array([0.0, 0.5, 1.0])
+    u = np.array([0.2, 0.3, 0.5])
+    from scipy.integrate import quad
+
+    def f(s):
+        return np.interp(s, nodes, u)
+    seg_t = np.linspace(0, 1, 4)
+    want = []
+    for tt in t:
+        k = min(int(tt * 3 + 1e-9), 2)
+        a = seg_t[k]
+        # the control restarts on every segment (3 nodes on each)
+        integral_u = sum(quad(lambda s: f(s), 0, 1)[0] / 3 for _ in range(k))
+        integral_u += quad(lambda s: f((s - a) * 3), a, tt)[0]
+        want.append(integral_u + (start * tt + tt ** 2 / 2))
+    np.testing.assert_allclose(p.get_val("p.propagate.path:states:x"), want, rtol=0, atol=1e-12)
+    # the path ODE reads the same clock: xdot - u is the clock (s)
+    xdot = p.get_val("p.ode.xdot")
+    np.testing.assert_allclose(xdot - p.get_val("p.propagate.path:controls:u"), t + start, rtol=1e-12)
+
+
+@pytest.mark.parametrize("derivatives", ["exact", "fd"])
+@pytest.mark.parametrize("clock", ["time", "time_phase"])
+def test_check_totals_of_a_time_dependent_ode(derivatives, clock):
+    p, traj = _drift_problem("multiple", derivatives, clock)
+    set_guess(p, traj, single_to_multiple(traj, _drift_guess()))
+    p.set_val("p.design.states:x", p.get_val("p.design.states:x") + 0.05)
+    p.run_model()
+    got, want = _richardson_totals(p)
+    assert _rel(got, want) < (1e-8 if derivatives == "exact" else 1e-6)
+
+
+# (multiple shooting with finite-difference propagation derivatives stalls short of tol 1e-8 on
+# their noise; the exact ones converge to 1e-12; single shooting has finite differences only)
+@pytest.mark.parametrize("transcription,derivatives", [("multiple", "exact"), ("single", "fd")])
+@pytest.mark.parametrize("clock", ["time", "time_phase"])
+def test_the_time_dependent_problem_solves_to_its_known_optimum(transcription, derivatives, clock):
+    p, traj = _drift_problem(transcription, derivatives, clock)
+    g = _drift_guess()
+    set_guess(p, traj, single_to_multiple(traj, g) if transcription == "multiple" else g)
+    p.run_driver()
+    assert p.driver.result.success
+    exact = derivatives == "exact"
+    assert p.get_val("p.propagate.x_final:c")[-1] == pytest.approx(0.125, abs=1e-9 if exact else 1e-6)
+    # J is quadratic about its minimum: u is found to about the square root of J's accuracy
+    np.testing.assert_allclose(p.get_val("p.design.controls:u"), 0.5, atol=1e-4 if exact else 1e-2)
+
+
+@pytest.mark.parametrize("transcription", ["multiple", "single"])
+def test_batch_evaluation_and_refinement_of_a_time_dependent_ode(transcription):
+    p, traj = _drift_problem(transcription, "fd", "time", t_initial=1.0)
+    g = _drift_guess()
+    set_guess(p, traj, single_to_multiple(traj, g) if transcription == "multiple" else g)
+    p.run_model()
+    dvs = p.driver.get_design_var_values(driver_scaling=False)
+    res = traj.evaluate_design_batch({k: np.asarray(v).ravel()[None] for k, v in dvs.items()})
+    want = {**p.driver.get_constraint_values(driver_scaling=False),
+            **p.driver.get_objective_values(driver_scaling=False)}
+    for k, v in want.items():
+        np.testing.assert_allclose(res[k][0], np.ravel(v), rtol=1e-12, atol=1e-12)
+    # the adaptive re-propagation feeds the same clock: its end state equals RK4's (Simpson's rule,
+    # exact for the pchip cubics whose knots fall on step ends)
+    from mdo.transcription.guess import get_guess
+    sol = get_guess(p, traj)
+    rep = refine(traj, sol)
+    assert not rep.failed
+    # (to the adaptive integration's own accuracy, rtol 1e-9 across the controls' kinks; without
+    # the clock the end state would be off by 1.5)
+    assert rep.final_state["p"]["x"] == pytest.approx(p.get_val("p.propagate.x_final:x")[-1], abs=1e-7)
+    hist = time_history(traj, sol)
+    np.testing.assert_allclose(hist["xdot"] - hist["u"], hist["time"] + 1.0, rtol=1e-12)
