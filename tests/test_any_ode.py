@@ -197,3 +197,36 @@ def test_batch_evaluation_and_refinement_of_a_time_dependent_ode(transcription):
     assert rep.final_state["p"]["x"] == pytest.approx(p.get_val("p.propagate.x_final:x")[-1], abs=1e-7)
     hist = time_history(traj, sol)
     np.testing.assert_allclose(hist["xdot"] - hist["u"], hist["time"] + 1.0, rtol=1e-12)
+
+
+def test_dymos_min_time_climb_ode_drops_in_unchanged_with_exact_derivatives():
+    """dymos's own ODE (ambiguous promoted inputs 'h' and 'alpha', diagonal partial declarations,
+    rate sources given by path, a state the ODE does not read): the phase builds, and the exact
+    segment Jacobian matches fourth-order differences of the propagation."""
+    pytest.importorskip("dymos")
+    from dymos.examples.min_time_climb.min_time_climb_ode import MinTimeClimbODE
+    from test_sensitivities import richardson
+    traj = Trajectory(transcription="multiple")
+    ph = Phase(MinTimeClimbODE, num_segments=1, num_control_nodes=3, steps_per_segment=6, method="rk4",
+               num_path_points=3, derivatives="exact")
+    for name, src, ref in (("r", "flight_dynamics.r_dot", 1e5), ("h", "flight_dynamics.h_dot", 1e4),
+                           ("v", "flight_dynamics.v_dot", 1e2), ("gam", "flight_dynamics.gam_dot", 1.0),
+                           ("m", "prop.m_dot", 1e4)):
+        ph.add_state(name, rate_source=src, fix_initial=True, ref=ref)
+    ph.add_control("alpha", lower=-0.14, upper=0.14, ref=0.1, val=0.02)
+    ph.add_parameter("S", 49.2386, units="m**2")
+    ph.add_parameter("Isp", 1600.0, units="s")
+    ph.add_parameter("throttle", 1.0)
+    ph.set_duration_bounds(10, 100, ref=100)
+    traj.add_phase("p", ph)
+    traj.set_objective(time_weight=1.0)
+    p = om.Problem(model=traj, reports=False)
+    p.setup()
+    p.run_model()
+    N = ph.numerics
+    assert set(N.cache.get(2).ambiguous) == {"h", "alpha"}
+    z = np.array([[0.0, 1000.0, 200.0, 0.1, 19000.0, 0.02, 0.04, 0.03, 20.0]])
+    pv = N.param_values()
+    _, J, _ = N.ms_jacobian_exact(z, pv)
+    want = richardson(lambda zz: N.ms_eval_lanes(zz[None, :], pv)[0], z[0], 1e-3 * N.ms_scale())
+    assert _rel(J[0], want) < 1e-8

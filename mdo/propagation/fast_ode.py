@@ -27,6 +27,27 @@ from mdo.propagation.kernels import build_fused_kernel, build_generic_kernel
 _log = logging.getLogger(__name__)
 
 
+_WRAP = "ode"
+
+
+def _ambiguous_inputs(model) -> dict:
+    """After a failed setup: promoted inputs of several targets with different units or values ->
+    (value, units) of the first target."""
+    out = {}
+    meta = model._var_allprocs_abs2meta["input"]
+    local = model._var_abs2meta["input"]
+    for prom, names in model._resolver.prom2abs_iter("input"):
+        names = [names] if isinstance(names, str) else list(names)
+        if len(names) < 2:
+            continue
+        units = [meta[a]["units"] for a in names]
+        vals = [np.asarray(local[a]["val"], dtype=float) for a in names]
+        if len(set(units)) > 1 or any(v.shape != vals[0].shape or not np.array_equal(v, vals[0])
+                                      for v in vals[1:]):
+            out[prom] = (vals[0], units[0])
+    return out
+
+
 class _Step:
     __slots__ = ("comp", "inputs", "outputs", "pulls", "vector_mode")
 
@@ -54,15 +75,25 @@ class FastODE:
     def __init__(self, ode_class, ode_options: dict | None, num_nodes: int):
         self.num_nodes = int(num_nodes)
         opts = dict(ode_options or {})
-        ode = ode_class(num_nodes=self.num_nodes, **opts)
-        if not isinstance(ode, om.Group):
-            # a bare component is an ODE too: its variables keep their names as promoted names
-            model = om.Group()
-            model.add_subsystem("ode", ode, promotes=["*"])
-            ode = model
-        prob = om.Problem(model=ode, reports=False)
-        prob.setup(check=False)
-        prob.final_setup()
+        #: promoted input -> (value, units) given to set_input_defaults: inputs promoted from several
+        #: targets whose units or values differ, which OpenMDAO refuses to guess
+        self.ambiguous: dict[str, tuple] = {}
+        prob, wrapped = self._problem(ode_class, opts, {})
+        try:
+            prob.setup(check=False)
+            prob.final_setup()
+        except RuntimeError:
+            self.ambiguous = _ambiguous_inputs(prob.model)
+            if not self.ambiguous:
+                raise
+            # as a dymos phase does by connecting its states and controls: one source per name, in
+            # the first target's units
+            prob, wrapped = self._problem(ode_class, opts, self.ambiguous)
+            prob.setup(check=False)
+            prob.final_setup()
+        # names as the ODE itself has them, without the wrapper's prefix (the Phase adds the ODE as
+        # its subsystem 'ode' unwrapped)
+        strip = len(_WRAP) + 1 if wrapped else 0
         self.problem = prob
         model = prob.model
         res = model._resolver
@@ -120,11 +151,24 @@ class FastODE:
                 self.output_meta[prom] = {"units": meta_out[abs_out]["units"],
                                           "shape": tuple(meta_out[abs_out]["shape"]),
                                           "tags": set(meta_out[abs_out].get("tags", ())),
-                                          "abs": abs_out}
+                                          "abs": abs_out[strip:], "_abs": abs_out}
             self.steps.append(step)
-        self._out_home = {prom: out_home[m["abs"]] for prom, m in self.output_meta.items()}
-        self.abs_outputs = out_home
+        self._out_home = {prom: out_home[m["_abs"]] for prom, m in self.output_meta.items()}
+        self.abs_outputs = {k[strip:]: v for k, v in out_home.items()}
         self._eval_plan = None
+
+    def _problem(self, ode_class, opts, defaults):
+        """(Problem, wrapped): the ODE as the model, or inside a wrapper group that promotes all of
+        it when it is a bare component or needs input defaults."""
+        ode = ode_class(num_nodes=self.num_nodes, **opts)
+        wrapped = bool(defaults) or not isinstance(ode, om.Group)
+        if wrapped:
+            model = om.Group()
+            model.add_subsystem(_WRAP, ode, promotes=["*"])
+            for prom, (val, units) in defaults.items():
+                model.set_input_defaults(prom, val=val, units=units)
+            ode = model
+        return om.Problem(model=ode, reports=False), wrapped
 
     @staticmethod
     def _src_indices(model, abs_in):

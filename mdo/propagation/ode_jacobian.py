@@ -135,6 +135,8 @@ class ODEJacobian:
             shape = tuple(meta["shape"])
             rows, cols = meta.get("rows"), meta.get("cols")
             val = meta.get("val")
+            if rows is None and meta.get("diagonal"):
+                rows = cols = np.arange(shape[0])  # declared diagonal: one value per row
             if rows is not None:
                 arr = np.zeros(len(rows))
                 rows, cols = np.asarray(rows), np.asarray(cols)
