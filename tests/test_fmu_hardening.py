@@ -73,8 +73,8 @@ def test_sweep_keeps_other_names_and_living_owners(tmp_path):
 
 
 def test_sigterm_to_the_cli_leaves_through_the_clean_up(tmp_path):
-    """`mdo run` killed with SIGTERM while its engine FMU is loaded: exit status 128 + 15, and its
-    unzip folder is gone (without the handler the process dies where it stands and leaves it)."""
+    """`mdo run` sent SIGTERM while its engine FMU is loaded: it exits through the clean-up and its
+    unzip folder is gone (without a handler the process dies where it stands and leaves it)."""
     mdo = Path(sys.executable).parent / "mdo"
     env = dict(os.environ, TMPDIR=str(tmp_path))
     proc = subprocess.Popen([str(mdo), "run", str(REPO / "studies" / "ssto_ascent_quick.yaml"), "--strategy",
@@ -90,7 +90,10 @@ def test_sigterm_to_the_cli_leaves_through_the_clean_up(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 128 + signal.SIGTERM, err[-2000:]
+    # 143 from the command's handler; 130 if the signal came once the runs had started, whose own
+    # handler stops them, saves what is finished and exits as for Ctrl-C. Either way through the clean-up.
+    assert proc.returncode in (128 + signal.SIGTERM, 130), err[-2000:]
+    assert "Traceback" not in err
     assert _own_folders(tmp_path) == []
 
 
