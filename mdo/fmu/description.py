@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mdo.errors import FMUError
+from mdo.fmu.checks import check_description
 
 SUPPORTED_VERSIONS = ("2.0", "3.0")
 REAL = ("Real", "Float64")
@@ -121,8 +122,6 @@ def read_model_description(path: str | os.PathLike):
     if version not in SUPPORTED_VERSIONS and not version.startswith("3.0."):
         raise FMUError(f"unsupported FMI version {version!r}: FMUComponent supports FMI "
                        + " and ".join(SUPPORTED_VERSIONS), file=str(p))
-    from mdo.fmu.checks import check_description
-
     check_description(root, p)
     try:
         md = _fmpy().read_model_description(str(p), validate=False)
