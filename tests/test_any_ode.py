@@ -230,3 +230,71 @@ def test_dymos_min_time_climb_ode_drops_in_unchanged_with_exact_derivatives():
     _, J, _ = N.ms_jacobian_exact(z, pv)
     want = richardson(lambda zz: N.ms_eval_lanes(zz[None, :], pv)[0], z[0], 1e-3 * N.ms_scale())
     assert _rel(J[0], want) < 1e-8
+
+
+class _Decay(om.ExplicitComponent):
+    def initialize(self):
+        self.options.declare("num_nodes", types=int)
+
+    def setup(self):
+        nn = self.options["num_nodes"]
+        self.add_input("x", shape=(nn,))
+        self.add_input("k", val=2.0 * np.ones(nn), units="1/s")
+        self.add_output("xdot", shape=(nn,), tags=["dymos.state_rate_source:x"])
+        ar = np.arange(nn)
+        self.declare_partials("xdot", ["x", "k"], rows=ar, cols=ar)
+
+    def compute(self, inputs, outputs):
+        outputs["xdot"] = -inputs["k"] * inputs["x"]
+
+    def compute_partials(self, inputs, partials):
+        partials["xdot", "x"] = -inputs["k"]
+        partials["xdot", "k"] = -inputs["x"]
+
+
+class _Echo(om.ExplicitComponent):
+    def initialize(self):
+        self.options.declare("num_nodes", types=int)
+
+    def setup(self):
+        nn = self.options["num_nodes"]
+        self.add_input("k", val=3.0 * np.ones(nn), units="1/min")
+        self.add_output("kk", shape=(nn,), units="1/min")
+        ar = np.arange(nn)
+        self.declare_partials("kk", "k", rows=ar, cols=ar, val=1.0)
+
+    def compute(self, inputs, outputs):
+        outputs["kk"] = inputs["k"]
+
+
+class _TwoTargets(om.Group):
+    """'k' promoted from two components with different units and defaults: OpenMDAO wants
+    set_input_defaults, which neither the group nor the user gave."""
+
+    def initialize(self):
+        self.options.declare("num_nodes", types=int)
+
+    def setup(self):
+        nn = self.options["num_nodes"]
+        self.add_subsystem("a", _Decay(num_nodes=nn), promotes=["*"])
+        self.add_subsystem("b", _Echo(num_nodes=nn), promotes=["*"])
+
+
+@pytest.mark.parametrize("derivatives", ["exact", "fd"])
+def test_an_ambiguous_input_nothing_feeds_takes_its_first_targets_default(derivatives):
+    traj = Trajectory()
+    ph = Phase(_TwoTargets, num_segments=1, num_control_nodes=2, steps_per_segment=40, method="rk4",
+               derivatives=derivatives)
+    ph.add_state("x")
+    ph.set_duration_bounds(1.0, 1.0)
+    traj.add_phase("p", ph)
+    traj.set_objective("p", "x")
+    p = om.Problem(model=traj, reports=False)
+    p.setup()
+    p.set_val("p.design.states:x", [1.0])
+    p.set_val("p.design.t_duration", [1.0])
+    p.run_model()
+    # k = 2 /s (the first target's default and units): x(1) = exp(-2), and the second target reads
+    # the same value in its own units
+    assert p.get_val("p.propagate.x_final:x")[0] == pytest.approx(np.exp(-2.0), rel=1e-7)
+    np.testing.assert_allclose(p.get_val("p.ode.kk"), 120.0)

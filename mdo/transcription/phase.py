@@ -172,6 +172,16 @@ class Phase(om.Group):
         self.connect("design.t_duration", "propagate.t_duration")
         for name, _, _ in N.time_inputs:
             self.connect(f"propagate.path:{name}", f"ode.{name}")
+        # inputs of several targets that OpenMDAO cannot default by itself (FastODE.ambiguous) and
+        # that nothing here connects
+        fed = set(spec.state_names) | set(spec.control_names) | set(spec.param_names) | {"time", "time_phase"}
+        amb3 = N.cache.get(3).ambiguous
+        for prom, (val, units) in N.cache.get(2).ambiguous.items():
+            if prom not in fed:
+                val = np.asarray(val)
+                if val.shape[:1] == (2,) and np.shape(amb3[prom][0])[:1] == (3,):  # one value per node
+                    val = np.broadcast_to(val[0], (nn,) + val.shape[1:]).copy()
+                self.set_input_defaults(f"ode.{prom}", val=val, units=units)
         for s in spec.states:
             if s.in_ode:
                 self.connect(f"propagate.path:states:{s.name}", f"ode.{s.name}")
