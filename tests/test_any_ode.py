@@ -296,5 +296,5 @@ def test_an_ambiguous_input_nothing_feeds_takes_its_first_targets_default(deriva
     p.run_model()
     # k = 2 /s (the first target's default and units): x(1) = exp(-2), and the second target reads
     # the same value in its own units
-    assert p.get_val("p.propagate.x_final:x")[0] == pytest.approx(np.exp(-2.0), rel=1e-7)
+    assert p.get_val("p.propagate.x_final:x")[0] == pytest.approx(np.exp(-2.0), rel=1e-6)  # RK4, 40 steps: 1e-7
     np.testing.assert_allclose(p.get_val("p.ode.kk"), 120.0)
