@@ -334,8 +334,8 @@ def test_engine_trade_study_reads_and_its_payload_subtracts_the_points_dry_mass(
     tr = st.trade
     assert tr.names == ["isp_peak", "ab_scale"] and len(tr.points) == 16
     assert tr.figure_of_merit.minus == "m_dry" and tr.figure_of_merit.maximise
-    pt = point_study(st, tr, (3500.0, 1.4), "p")
-    assert pt.parameters["ab_scale"][0] == 1.4 and pt.parameters["isp_peak"] == (3500.0, "s")
+    pt = point_study(st, tr, (3500.0, 0.6), "p")
+    assert pt.parameters["ab_scale"][0] == 0.6 and pt.parameters["isp_peak"] == (3500.0, "s")
     assert pt.vehicle.design_variables == [] and pt.vehicle.feeds["mdot_max"] == "vehicle.mdot_max"
     r = {"_report": SimpleNamespace(final_state={"rocket": {"m": 52000.0}}),
          "solution": {"vehicle": {"m_dry": np.array([_dry_mass(300.0, 4e6, 1.4)])}}}
