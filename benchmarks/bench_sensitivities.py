@@ -1,10 +1,13 @@
-"""Exact propagation derivatives against finite differences on the ascent's NLP.
+"""Exact propagation derivatives against finite differences.
 
-The ascent (studies/ssto_ascent.yaml, 2 + 4 segments, RK4) from the heuristic start, solved by the
-study's SLSQP with the propagation's partials by forward sensitivities of the RK map
-(derivatives='exact') and by batched central differences ('fd'): NLP iterations, model and
-derivative evaluations, wall time and m_p; and the cost of one propagation Jacobian of each phase
-at the start. The last line is JSON.
+1. The ascent (studies/ssto_ascent.yaml, 2 + 4 segments, RK4) from the heuristic start, solved by
+   the study's SLSQP with the propagation's partials by forward sensitivities of the RK map
+   (derivatives='exact') and by batched central differences ('fd'): derivative evaluations (one
+   per SLSQP iteration), model evaluations, wall time, m_p of the NLP and after the refinement;
+   and the cost of one propagation Jacobian of each phase at the start.
+2. The cost of one propagation Jacobian on the ascent's 4x finer grid (8 + 16 segments).
+3. The same for dymos's MinTimeClimbODE (numpy components, no compiled kernels), 8 segments.
+The last line is JSON.
 
     python benchmarks/bench_sensitivities.py
 """
@@ -22,9 +25,11 @@ from mdo.study import build as B
 from mdo.transcription.guess import set_guess, single_to_multiple
 
 
-def _problem(derivatives):
+def _problem(derivatives, scale=1):
     st = ascent.study()
     st.extra["phase_options"] = {"derivatives": derivatives}
+    for ph in st.phases.values():
+        ph.segments *= scale
     prob, traj = B.build_problem(st, "multiple", driver=True)
     traj.study = st
     return prob, traj
@@ -49,9 +54,48 @@ def _jacobian_ms(prob, traj, derivatives, repeat=5):
     return out
 
 
+def _min_time_climb_jacobian_ms(repeat=3):
+    """ms per propagation Jacobian of a MinTimeClimbODE phase, {'exact': .., 'fd': ..}; None without dymos."""
+    try:
+        from dymos.examples.min_time_climb.min_time_climb_ode import MinTimeClimbODE
+    except ImportError:
+        return None
+    from mdo.transcription.phase import Phase
+    ph = Phase(MinTimeClimbODE, num_segments=8, num_control_nodes=3, steps_per_segment=10, method="rk4",
+               num_path_points=3)
+    for name, src, ref in (("r", "flight_dynamics.r_dot", 1e5), ("h", "flight_dynamics.h_dot", 1e4),
+                           ("v", "flight_dynamics.v_dot", 1e2), ("gam", "flight_dynamics.gam_dot", 1.0),
+                           ("m", "prop.m_dot", 1e4)):
+        ph.add_state(name, rate_source=src, ref=ref)
+    ph.add_control("alpha", lower=-0.14, upper=0.14, ref=0.1)
+    for p, v, u in (("S", 49.2386, "m**2"), ("Isp", 1600.0, "s"), ("throttle", 1.0, None)):
+        ph.add_parameter(p, v, units=u)
+    N = ph.numerics
+    rng = np.random.default_rng(0)
+    z = np.column_stack([rng.uniform(0, 1e5, 8), rng.uniform(1e3, 1e4, 8), rng.uniform(150, 300, 8),
+                         rng.uniform(0, 0.2, 8), rng.uniform(1.7e4, 1.9e4, 8), rng.uniform(0, 0.05, (8, 3)),
+                         np.full(8, 20.0)])
+    pv = N.param_values()
+    out = {}
+    for kind, f in (("exact", N.ms_jacobian_exact), ("fd", N.ms_jacobian)):
+        f(z, pv)
+        t = time.perf_counter()
+        for _ in range(repeat):
+            f(z, pv)
+        out[kind] = round((time.perf_counter() - t) / repeat * 1e3, 2)
+    return out
+
+
 def main(argv=None) -> int:
     logging.basicConfig(level=logging.WARNING)
     figures = {}
+    fine = {}
+    for deriv in ("exact", "fd"):
+        prob, traj = _problem(deriv, scale=4)
+        fine[deriv] = {k: round(v, 2) for k, v in _jacobian_ms(prob, traj, deriv, repeat=3).items()}
+    figures["fine_grid_8_16_jacobian_ms"] = fine
+    figures["min_time_climb_8seg_jacobian_ms"] = _min_time_climb_jacobian_ms()
+    print(figures, flush=True)
     for deriv in ("exact", "fd"):
         prob, traj = _problem(deriv)
         jac = _jacobian_ms(prob, traj, deriv)
@@ -62,9 +106,8 @@ def main(argv=None) -> int:
             figures[deriv] = {"error": f"{type(exc).__name__}: {exc}"[:300]}
             print(deriv, "failed:", exc, flush=True)
             continue
-        it = getattr(prob.driver, "iter_count", None)
         figures[deriv] = {"success": bool(r["success"]), "m_p_kg": round(float(r["m_p_nlp"]), 2),
-                          "nlp_iterations": it, "model_evals": int(r["model_evals"]),
+                          "m_p_refined_kg": round(float(r["m_p_refined"]), 2), "model_evals": int(r["model_evals"]),
                           "deriv_evals": int(r["deriv_evals"]), "wall_s": round(float(r["wall_s"]), 3),
                           "jacobian_ms": {k: round(v, 2) for k, v in jac.items()}}
         print(deriv, figures[deriv], flush=True)

@@ -13,10 +13,13 @@ that couple two different nodes are therefore dropped. Components whose partials
 approximates (declare_partials(method='fd'/'cs')) have no compute_partials to call: they are
 refused with a message pointing at the finite-difference derivatives.
 
-Tangents are held as (m, ncol, nn) arrays for a dynamic variable of m values per node, and
-(m, ncol, 1) for a static one (broadcast over the nodes); ncol is the number of seed columns:
+Tangents are held as (nn, m, ncol) arrays for a dynamic variable of m values per node, and
+(1, m, ncol) for a static one (broadcast over the nodes); ncol is the number of seed columns:
 one per dynamic chosen input (the derivative with respect to its value at the same node) and one
-per element of a static chosen input.
+per element of a static chosen input. The partials of a component between variables of one value
+per node (nearly all of an ODE's) are assembled into one (nn, n_out, n_in) array per call and
+applied to the stacked input tangents by one batched matrix product; any other declaration goes
+entry group by entry group.
 """
 from __future__ import annotations
 
@@ -99,11 +102,11 @@ class ODEJacobian:
         for targets, c0, n, v0 in seeds:
             for d, k, fac, _ in targets:
                 if v0.dynamic:
-                    t = np.zeros((1, ncol, 1))
-                    t[0, c0] = fac
+                    t = np.zeros((1, 1, ncol))
+                    t[0, 0, c0] = fac
                 else:
-                    t = np.zeros((n, ncol, 1))
-                    t[np.arange(n), c0 + np.arange(n)] = fac
+                    t = np.zeros((1, n, ncol))
+                    t[0, np.arange(n), c0 + np.arange(n)] = fac
                 self._seeds.append(((id(d), k), t))
         self._plans = [self._component_plan(st) for st in ev.steps]
         self._of_slots = []
@@ -168,7 +171,9 @@ class ODEJacobian:
                     if vidx.size == arr.size and np.array_equal(vidx, np.arange(arr.size)):
                         vidx = None
                     groups.append((int(aa), int(bb), nodes, vidx))
-            pairs.append(((id(st.outputs), of), (id(st.inputs), wrt), (of, wrt), vo, groups))
+            simple = (vo.dynamic and vo.m == 1 and vi.m == 1 and len(groups) == 1
+                      and groups[0][2] is None and groups[0][3] is None)
+            pairs.append(((id(st.outputs), of), (id(st.inputs), wrt), (of, wrt), vo, groups, simple))
         compute_partials = None if isinstance(comp, om.ExecComp) else comp.compute_partials
         if compute_partials is None and pairs:
             raise InputError(f"{comp.pathname} is an ExecComp: its partials need OpenMDAO's vectors; "
@@ -180,11 +185,24 @@ class ODEJacobian:
                 raise InputError(f"{comp.pathname}: a connection with src_indices inside the ODE is not "
                                  "supported by the exact propagation derivatives; use derivatives='fd'",
                                  key=comp.pathname)
-        return st, partials, pairs, pulls, compute_partials
+        # the block of one-value-per-node pairs: (nn, n_out, n_in) values times stacked input tangents
+        souts = sorted({p[0] for p in pairs if p[5]}, key=str)
+        sins = sorted({p[1] for p in pairs if p[5]}, key=str)
+        block = None
+        if souts:
+            V = np.zeros((nn, len(souts), len(sins)))
+            entries = [(p[2], souts.index(p[0]), sins.index(p[1])) for p in pairs if p[5]]
+            block = (V, souts, sins, entries, np.zeros((nn, len(sins), self.ncol)))
+        rest = [p for p in pairs if not p[5]]
+        return st, partials, pairs, pulls, compute_partials, block, rest
 
     # ------------------------------------------------------------ use
-    def evaluate(self) -> np.ndarray:
-        """Run every component (values as FastODE.evaluate) and return dF (len(of), ncol, nn)."""
+    def evaluate(self, computed: bool = False) -> np.ndarray:
+        """Run every component (values as FastODE.evaluate) and return dF (len(of), ncol, nn).
+
+        computed=True: the components' outputs already hold this point's values (a kernel of the
+        same FastODE, compiled or not, was just called at it); only their inputs are gathered
+        from them for compute_partials, no compute runs again."""
         ev = self.ev
         nn = self.nn
         ncol = self.ncol
@@ -192,28 +210,41 @@ class ODEJacobian:
         for key, t in self._seeds:
             T[key] = t
         plan = ev._eval_plan or ev._plan()
-        for (st, ins, outs, plain, other, compute), (_, partials, pairs, pulls, cpart) in zip(plan, self._plans):
+        for (st, ins, outs, plain, other, compute), (_, partials, pairs, pulls, cpart, block, rest) \
+                in zip(plan, self._plans):
             for d, rel, sdict, skey in plain:
                 d[rel] = sdict[skey]
             for rel, sdict, skey, fac, off, idx in other:
                 v = sdict[skey]
                 ins[rel] = v if (fac == 1.0 and off == 0.0) else (v + off) * fac
-            if compute is None:
-                ev._compute_with_vectors(st)
-            else:
-                compute(ins, outs)
+            if not computed:
+                if compute is None:
+                    ev._compute_with_vectors(st)
+                else:
+                    compute(ins, outs)
+            live = False
             for dst, src, fac, _ in pulls:
                 t = T.get(src)
                 if t is not None:
                     T[dst] = t if fac == 1.0 else t * fac
-            started = False
-            for okey, ikey, pkey, vo, groups in pairs:
+                    live = True
+            if not live and not any(p[1] in T for p in pairs):
+                continue
+            cpart(ins, partials)
+            if block is not None:
+                V, souts, sins, entries, Tin = block
+                for pkey, o, i in entries:
+                    V[:, o, i] = partials[pkey]
+                for i, key in enumerate(sins):
+                    t = T.get(key)
+                    Tin[:, i, :] = 0.0 if t is None else t[:, 0, :]
+                Tout = V @ Tin
+                for o, key in enumerate(souts):
+                    T[key] = Tout[:, o:o + 1, :]
+            for okey, ikey, pkey, vo, groups, _ in rest:
                 ti = T.get(ikey)
                 if ti is None:
                     continue
-                if not started:
-                    cpart(ins, partials)
-                    started = True
                 vals = partials[pkey]
                 if type(vals) is not float:
                     vals = np.asarray(vals)
@@ -221,17 +252,18 @@ class ODEJacobian:
                         vals = vals.reshape(-1)
                 to = T.get(okey)
                 if to is None:
-                    to = T[okey] = np.zeros((vo.m, ncol, nn if vo.dynamic else 1))
+                    to = T[okey] = np.zeros((nn if vo.dynamic else 1, vo.m, ncol))
                 for a, b, nodes, vidx in groups:
                     v = vals if (vidx is None or np.size(vals) == 1) else vals[vidx]
-                    src = ti[b]
+                    v = np.reshape(v, (-1, 1))
+                    src = ti[:, b, :]
                     if nodes is None:
-                        to[a] += v * src
+                        to[:, a, :] += v * src
                     else:
-                        to[a][:, nodes] += v * (src if src.shape[1] == 1 else src[:, nodes])
+                        to[nodes, a, :] += v * (src if src.shape[0] == 1 else src[nodes])
         out = np.zeros((len(self.of), self.ncol, nn))
         for i, key in enumerate(self._of_slots):
             t = T.get(key)
             if t is not None:
-                out[i] = t[0]
+                out[i] = t[:, 0, :].T
         return out

@@ -98,23 +98,23 @@ class SegmentTangents:
         with np.errstate(invalid="ignore"):
             flown = np.where(np.isfinite(frac), np.rint(frac * steps), steps).astype(int)
 
-        ev = N.cache.get(nseg)
+        ev, rhs = N._rhs(nseg)  # the propagation's own kernel (compiled where it can be) for the values
         jac = self._ode_jacobian(nseg, [s.rate_source for s in N.spec.states], param_derivs)
+        kbuf = np.empty((nx, nseg))
         N.set_params(ev, pvals, nseg)
         states, controls = N.spec.states, N.spec.control_names
         rate_slots = [ev.output_slot(s.rate_source) for s in states]
 
         def fj(X, u, t):
+            k = rhs(X, u, t, kbuf)  # sets the time inputs too
+            # every input a component reads, states and controls included, for compute_partials
             for i, s in enumerate(states):
                 if s.in_ode:
                     ev.set_input(s.name, X[i])
             for j, c in enumerate(controls):
                 ev.set_input(c, u[j])
-            if timed:
-                N.set_time(ev, t)
-            F = jac.evaluate()
-            k = np.stack([np.asarray(d[key], dtype=float) for d, key in rate_slots])
-            return (k,) + self._split(jac, F, nd, param_derivs, nz)
+            F = jac.evaluate(computed=True)
+            return (np.array(k, dtype=float),) + self._split(jac, F, nd, param_derivs, nz)
 
         # the controls and their tangents at the stage, path and dense times
         ntau = N.plan.tau.size
