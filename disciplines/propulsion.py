@@ -267,6 +267,23 @@ def airbreathing_parameters(options) -> dict:
     return params
 
 
+def _reversed_nodes(inputs):
+    """Nodes with a negative Mach number (bool array), or None if there are none."""
+    bad = np.real(np.asarray(inputs["mach"])) < 0.0  # False for NaN: a NaN goes on to the FMU and comes back NaN
+    return bad if bad.any() else None
+
+
+class _WithMach:
+    """The component's inputs with Mach 0 at the given nodes (a mapping by name, as compute reads them)."""
+
+    def __init__(self, inputs, bad):
+        self._inputs = inputs
+        self._mach = np.where(bad, 0.0, inputs["mach"])
+
+    def __getitem__(self, name):
+        return self._mach if name == "mach" else self._inputs[name]
+
+
 class AirbreathingEngine(FMUComponent):
     """SABRE-like air-breathing surrogate: thrust, fuel flow and Isp from (h, M, tau), evaluated by the
     engine-surrogate FMU (fmus/engine_surrogate, built by `mdo fmu build`).
@@ -291,6 +308,23 @@ class AirbreathingEngine(FMUComponent):
 
     def model_parameters(self) -> dict:
         return airbreathing_parameters(self.options)
+
+    # The engine model's domain is Mach >= 0 (its FMU answers a negative Mach with an error, for the whole
+    # call). Inside a batched propagation a negative Mach is one failing candidate whose speed went below
+    # zero in a stage; its nodes are not handed to the FMU and get NaN outputs, which stop that lane at
+    # its last good state (the graded fitness), while the other lanes of the batch go on.
+    def compute(self, inputs, outputs):
+        bad = _reversed_nodes(inputs)
+        if bad is None:
+            super().compute(inputs, outputs)
+            return
+        super().compute(_WithMach(inputs, bad), outputs)
+        for name in self._out_names:
+            outputs[name][bad] = np.nan
+
+    def compute_partials(self, inputs, partials):
+        bad = _reversed_nodes(inputs)
+        super().compute_partials(inputs if bad is None else _WithMach(inputs, bad), partials)
 
     def fmu_settings(self):
         self._params = self.model_parameters()

@@ -129,13 +129,16 @@ def test_out_of_range_inputs_no_nan(mode):
         prob.set_val(name, val)
     if mode == "airbreathing":
         # The engine FMU refuses throttle outside [0, 1] and Mach < 0 (its formula would give a
-        # negative fuel flow, thrust and Isp); the rest of the domain must still give finite numbers.
-        with pytest.raises(om.AnalysisError, match=r"mach\[3\] = -0.6\d* is outside the model's domain"):
-            prob.run_model()
-        prob.set_val("v", [300.0, 50.0, 8000.0, 200.0, 1e4])
+        # negative fuel flow, thrust and Isp). Backwards flight: the engine's outputs, and so the rates,
+        # are NaN at that node only (a propagation stops that lane); an out-of-range throttle is an error.
         with pytest.raises(om.AnalysisError, match=r"throttle\[2\] = 1.5 is outside the model's domain"):
             prob.run_model()
         prob.set_val("throttle", [1.0, 0.0, 1.0, 0.2, 1.0])
+        prob.run_model()
+        for name in ("thrust", "v_dot", "m_dot"):
+            v = prob.get_val(name)
+            assert np.isnan(v[3]) and np.all(np.isfinite(np.delete(v, 3))), name
+        prob.set_val("v", [300.0, 50.0, 8000.0, 200.0, 1e4])
     prob.run_model()
     for name in RATES + ("h", "mach", "q", "thrust", "lift", "drag"):
         assert np.all(np.isfinite(prob.get_val(name))), name

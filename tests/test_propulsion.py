@@ -9,6 +9,8 @@ from disciplines.environment import us76
 from disciplines.propulsion import (DEPLETION_WIDTH, AirbreathingEngine, PropellantDepletion, Rocket,
                                    depletion_factor)
 from helpers import partials_error, run_component
+from mdo.fmu import FMUComponent
+from mdo.fmu.build import engine_fmu_path
 from mdo.errors import InputError
 
 RTOL_PARTIALS = 1e-6
@@ -115,14 +117,13 @@ def test_airbreather_partials(preset):
 
 
 def test_airbreather_out_of_range_finite():
-    """Far outside the atmosphere table and the Isp bell: finite. Outside the model's domain (Mach < 0,
-    throttle outside [0, 1]): an AnalysisError naming the input and the node, from the FMU's status."""
+    """Far outside the atmosphere table and the Isp bell: finite. Outside the model's domain (throttle
+    outside [0, 1]): an AnalysisError naming the input and the node, from the FMU's status."""
     h = np.array([-60e3, -5e3, 0.0, 86e3, 130e3, 1e6, 5e7])
     mach = np.array([0.0, 0.0, 1e-12, 30.0, 1e3, 1e4, 5.0])
     tau = np.array([0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 1.0])
     at = np.arange(h.size)
-    for bad, said in ((dict(mach=np.where(at == 5, -1e3, mach), throttle=tau), r"mach\[5\] = -1000"),
-                      (dict(mach=mach, throttle=np.where(at == 4, 1.5, tau)), r"throttle\[4\] = 1.5"),
+    for bad, said in ((dict(mach=mach, throttle=np.where(at == 4, 1.5, tau)), r"throttle\[4\] = 1.5"),
                       (dict(mach=mach, throttle=np.where(at == 0, -1.0, tau)), r"throttle\[0\] = -1")):
         with pytest.raises(om.AnalysisError, match=said + " is outside the model's domain"):
             run_component(AirbreathingEngine(num_nodes=h.size), dict(h=h, **bad))
@@ -134,6 +135,24 @@ def test_airbreather_out_of_range_finite():
         for pair in comp.values():
             if pair.get("J_fwd") is not None:
                 assert np.all(np.isfinite(pair["J_fwd"]))
+
+
+def test_airbreather_negative_mach_nodes_are_nan_and_the_others_exact():
+    """A negative Mach is outside the engine FMU's domain: the FMU itself answers with an error for the
+    whole call; the engine discipline does not hand those nodes to it and gives them NaN (so that a
+    propagation stops just that lane), the other nodes' values being the FMU's own."""
+    h = np.array([5e3, 12e3, 20e3, 25e3])
+    mach = np.array([-0.08, 1.25, -3.0, 4.0])
+    with pytest.raises(om.AnalysisError, match=r"mach\[0\] = -0.08 is outside the model's domain"):
+        run_component(FMUComponent(fmu=str(engine_fmu_path("3.0")), num_nodes=h.size,
+                                   variables={"altitude": "h"}), dict(h=h, mach=mach, throttle=1.0))
+    prob = run_component(AirbreathingEngine(num_nodes=h.size), dict(h=h, mach=mach, throttle=1.0))
+    ref = run_component(AirbreathingEngine(num_nodes=h.size), dict(h=h, mach=np.abs(mach), throttle=1.0))
+    good = mach >= 0
+    for name in ("thrust", "mdot", "isp"):
+        v = prob.get_val(name)
+        assert np.all(np.isnan(v[~good])), name
+        assert np.array_equal(v[good], ref.get_val(name)[good]), name
 
 
 def test_airbreather_bad_parameter_raises():
