@@ -159,7 +159,8 @@ def measure_kernels(mode: str, nn: int, rng: np.random.Generator) -> dict:
     rates = [f"{s}_dot" for s in STATES]
     controls = [c for c in CONTROLS if c != "bank"]
     x = np.array([np.full(nn, PAPER_INITIAL_STATE[s]) for s in STATES]) * (1 + 1e-3 * rng.uniform(-1, 1, (7, nn)))
-    u = np.array([np.full(nn, PAPER_CONTROLS[c]) for c in controls]) * (1 + 1e-2 * rng.uniform(-1, 1, (2, nn)))
+    # controls up to 1 % below the paper's: above them the full throttle would leave the engine's domain
+    u = np.array([np.full(nn, PAPER_CONTROLS[c]) for c in controls]) * (1 - 1e-2 * rng.uniform(0, 1, (2, nn)))
     kernels = {"fused": ev.kernel(list(STATES), controls, rates),
                "generic": ev.kernel(list(STATES), controls, rates, fused=False)}
     if not hasattr(kernels["fused"], "fused_runs"):

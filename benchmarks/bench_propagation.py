@@ -46,7 +46,9 @@ def _rate(steps, method, n, repeats, rounds):
     prob.final_setup()
     dv0 = prob.driver.get_design_var_values(driver_scaling=False)
     rng = np.random.default_rng(0)
-    dv = {k: np.tile(np.asarray(v).ravel(), (n, 1)) * (1 + 0.01 * rng.uniform(-1, 1, (n, np.size(v))))
+    # distinct members up to 1 % below the heuristic point: above it the full throttle would leave the
+    # engine's domain (throttle <= 1), which the engine FMU refuses
+    dv = {k: np.tile(np.asarray(v).ravel(), (n, 1)) * (1 - 0.01 * rng.uniform(0, 1, (n, np.size(v))))
           for k, v in dv0.items()}
     traj.evaluate_design_batch(dv)  # builds the evaluators for this batch size
     # best of several rounds: the machine is shared, and the slowest rounds measure the neighbours
