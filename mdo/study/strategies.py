@@ -52,14 +52,12 @@ def heuristic(study: Study) -> FirstGuesses:
 
 
 def _design_vars(prob):
-    """[(name, meta, lower, upper)] of the problem's design variables in model units."""
+    """[(name, meta, lower, upper)] of the problem's design variables in model units (the bounds of a
+    system's get_design_vars are in model units; the driver's own copy is the scaled one)."""
     out = []
     for name, meta in prob.model.get_design_vars(recurse=True, use_prom_ivc=True).items():
         lo, hi = (np.broadcast_to(np.asarray(meta[k], dtype=float), (meta["size"],)) for k in ("lower", "upper"))
-        sc, ad = meta.get("total_scaler"), meta.get("total_adder")
-        lo, hi = (v / sc if sc is not None else v for v in (lo, hi))
-        lo, hi = (v - ad if ad is not None else v for v in (lo, hi))
-        out.append((name, meta, np.minimum(lo, hi), np.maximum(lo, hi)))
+        out.append((name, meta, lo, hi))
     return out
 
 
