@@ -176,6 +176,44 @@ def test_rk_sensitivities_of_the_brachistochrone_match_differences_of_the_propag
         np.testing.assert_allclose(xf[:, b], lane(z, b)[:3], rtol=1e-13)
 
 
+@pytest.mark.parametrize("method", ["rk4", "bs3"])
+def test_rate_tangents_at_every_step_end_including_the_segment_end(method):
+    """The rates at the step ends (the interval peaks' knot slopes) and their tangents, with the
+    lanes' steps flown given (all of them): the rate at the segment end belongs to a lane that
+    flew every step."""
+    nb, steps = 2, 5
+    plan = FixedStepPlan(method, steps)
+    ev, rhs, fj = _brach_rhs_parts(nb)
+    ev.set_input("g", 9.80665)
+    rng = np.random.default_rng(4)
+    x0 = np.vstack([rng.uniform(0, 2, nb), rng.uniform(5, 10, nb), rng.uniform(0.5, 3, nb)])
+    dt = rng.uniform(0.3, 0.6, nb)
+    theta = rng.uniform(0.4, 2.0, nb)
+    ust = np.broadcast_to(theta, (plan.tau.size, 1, nb)).copy()
+    nd = 4  # x0 and the duration
+    S0 = np.zeros((nb, 3, nd))
+    S0[:, np.arange(3), np.arange(3)] = 1.0
+    ddt = np.array([0.0, 0.0, 0.0, 1.0])
+    du = np.zeros((plan.tau.size, nb, 1, nd))
+    *_, R, dR = propagate_tangent(fj, x0, S0, dt, plan, ust, du, ddt, flown=np.full(nb, steps), rates=True)
+
+    def rates(z, b):
+        xx0 = np.array(x0)
+        xx0[:, b] = z[:3]
+        dd = dt.copy()
+        dd[b] = z[3]
+        r = np.empty((3, steps + 1, nb))
+        propagate_fixed(rhs, xx0, dd, plan, ust, rates=r)
+        return r[:, :, b].ravel()
+
+    for b in range(nb):
+        z = np.concatenate([x0[:, b], [dt[b]]])
+        np.testing.assert_allclose(R[:, :, b].ravel(), rates(z, b), rtol=1e-13, atol=1e-13)
+        want = richardson(lambda zz: rates(zz, b), z, 1e-3 * np.maximum(np.abs(z), 1.0))
+        got = dR[:, b].transpose(1, 0, 2).reshape(-1, nd)
+        assert _rel(got, want) < 1e-8
+
+
 def _phase_numerics(ode_options, method, steps, npath, intervals=False, nseg=2):
     from disciplines.ode import SpaceplaneODE
     ph = Phase(SpaceplaneODE, ode_options, num_segments=nseg, num_control_nodes=4, steps_per_segment=steps,
@@ -265,6 +303,9 @@ def test_pchip_node_tangents_match_differences_and_are_one_sided_at_a_kink():
     up = (interp(yk[0] + e) - interp(yk[0])) / d
     assert np.abs(up - down).max() > 1e-2 * np.abs(down).max()
     np.testing.assert_allclose(T[:, 2], down, rtol=0, atol=1e-6 * np.abs(down).max())
+    # an optimiser's iterate holds them on the bound to round-off, in either order: the same rule
+    off = np.array([[0.2, top - 1.2e-15, top - 5.5e-16, 0.5, 0.3]])
+    np.testing.assert_allclose(node_tangents(interp, off, upper=top)[0], T, rtol=0, atol=1e-12)
 
 
 # ------------------------------------------------------------ whole problems

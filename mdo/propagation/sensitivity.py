@@ -129,7 +129,9 @@ def propagate_tangent(fj: TangentRHS, x0: np.ndarray, S0: np.ndarray, dt: np.nda
         if tab.fsal and (step < steps - 1 or rates):
             nxt = step + 1 if step < steps - 1 else None
             ti = plan._stage_list[step][s - 1]
-            act = None if freeze is None else (step + 1 < freeze)
+            # the next step's first stage; after the last step, the rate at the segment end, which a
+            # lane that flew every step keeps
+            act = None if freeze is None else (step + 1 < freeze if nxt is not None else freeze >= steps)
             first = stage(x, S, ti, None if act is None or act.all() else act)
             if nxt is None:
                 R[:, steps], dR[steps] = first
@@ -143,7 +145,7 @@ def propagate_tangent(fj: TangentRHS, x0: np.ndarray, S0: np.ndarray, dt: np.nda
         rec[:, n] = rec[:, f]
         S_rec[n] = S_rec[f]
     if rates and not tab.fsal:
-        act = None if freeze is None else (steps < freeze)
+        act = None if freeze is None else (freeze >= steps)
         R[:, steps], dR[steps] = stage(x, S, len(plan.tau) - 1, None if act is None or act.all() else act)
     if rates:
         return x, S, rec, S_rec, R, dR

@@ -10,6 +10,12 @@ perturbation). The transcription takes, for a node on its upper bound, the deriv
 decreasing direction (negated), and the increasing one elsewhere: the derivative into the
 feasible side, which is where the optimiser can move the node (the finite-difference Jacobian
 makes the same choice with its one-sided differences).
+
+"On the bound" is up to round-off (TIE_REL of the bound's scale): an optimiser's iterate holds a
+node on its bound as 1 - 1e-15 and its neighbour as 1 - 5e-16, which would otherwise make the
+tiny secant between them decide the rule, and the derivative jump by tens of percent between two
+iterates a few ulps apart; such nodes are taken as on the bound (equal). Elsewhere the rule is
+the one of the values as they are.
 """
 from __future__ import annotations
 
@@ -18,9 +24,13 @@ import numpy as np
 from mdo.transcription.controls import Interpolant
 
 
-def _sg(v, dv):
-    """sign of v, or of its perturbation dv where v is exactly zero."""
-    return np.where(v != 0, np.sign(v), np.sign(dv))
+#: a node closer to its bound than this fraction of the bound's scale is on the bound
+TIE_REL = 1e-10
+
+
+def _sg(v, dv, tol=0.0):
+    """sign of v, or of its perturbation dv where |v| <= tol (a tie)."""
+    return np.where(np.abs(v) > tol, np.sign(v), np.sign(dv))
 
 
 def slope_tangents(rule, y: np.ndarray, dy: np.ndarray) -> np.ndarray:
@@ -30,6 +40,7 @@ def slope_tangents(rule, y: np.ndarray, dy: np.ndarray) -> np.ndarray:
     Returns dd (..., nd, n)."""
     h = rule.h
     y = y[..., None, :]
+    tol = np.zeros(y.shape[:-1] + (1,))  # exact ties: node_tangents puts round-off on the bounds
     delta = (y[..., 1:] - y[..., :-1]) / h
     ddel = (dy[..., 1:] - dy[..., :-1]) / h
     delta = np.broadcast_to(delta, ddel.shape)
@@ -40,7 +51,7 @@ def slope_tangents(rule, y: np.ndarray, dy: np.ndarray) -> np.ndarray:
         return dd
     d0, d1 = delta[..., :-1], delta[..., 1:]
     e0, e1 = ddel[..., :-1], ddel[..., 1:]
-    same = _sg(d0, e0) * _sg(d1, e1) > 0
+    same = _sg(d0, e0, tol) * _sg(d1, e1, tol) > 0
     w1, w2, w12 = rule.w1, rule.w2, rule.w12
     with np.errstate(divide="ignore", invalid="ignore"):
         den = w1 * d1 + w2 * d0
@@ -55,13 +66,14 @@ def slope_tangents(rule, y: np.ndarray, dy: np.ndarray) -> np.ndarray:
         g0, g1 = ddel[..., i0], ddel[..., i1]
         d = (c0 * m0 - h0 * m1) / hs
         g = (c0 * g0 - h0 * g1) / hs
-        s0 = _sg(m0, g0)
-        zero = _sg(d, g) != s0
+        t = tol[..., 0]
+        s0 = _sg(m0, g0, t)
+        zero = _sg(d, g, t) != s0
         d = np.where(zero, 0.0, d)
         g = np.where(zero, 0.0, g)
         gap = np.abs(d) - np.abs(3.0 * m0)
-        dgap = _sg(d, g) * g - s0 * 3.0 * g0
-        clip = (s0 != _sg(m1, g1)) & (_sg(gap, dgap) > 0)
+        dgap = _sg(d, g, t) * g - s0 * 3.0 * g0
+        clip = (s0 != _sg(m1, g1, t)) & (_sg(gap, dgap, t) > 0)
         dd[..., node] = np.where(clip, 3.0 * g0, g)
     return dd
 
@@ -72,11 +84,17 @@ def node_tangents(interp: Interpolant, y: np.ndarray, lower=None, upper=None) ->
     y (B, n) node values of one control; lower, upper its bounds (None: none).
     Returns T (B, n_eval, n): T[b, e, k] the derivative of the value at evaluation time e with
     respect to node k (into the feasible side at a pchip switch, module docstring)."""
-    y = np.asarray(y, dtype=float)
+    y = np.array(y, dtype=float)
     nb, n = y.shape
     sigma = np.ones((nb, n))
+    if lower is not None:
+        lo = float(lower)
+        y[np.abs(y - lo) <= TIE_REL * max(abs(lo), 1.0)] = lo
     if upper is not None:
-        sigma[y >= upper] = -1.0
+        hi = float(upper)
+        on = y >= hi - TIE_REL * max(abs(hi), 1.0)
+        y[on] = hi
+        sigma[on] = -1.0
     dy = np.eye(n)[None] * sigma[:, :, None]  # (B, n directions, n nodes)
     if interp.method == "linear":
         vals = dy @ interp.matrix.T
