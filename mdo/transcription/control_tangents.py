@@ -60,7 +60,7 @@ def slope_tangents(rule, y: np.ndarray, dy: np.ndarray) -> np.ndarray:
         both = w12 * e0 * e1 / (w1 * e1 + w2 * e0)
     dd[..., 1:-1] = np.where(same, np.where(den != 0, dhm, both), 0.0)
     for end, (i0, i1, node) in enumerate(((0, 1, 0), (-1, -2, -1))):
-        h0, h1 = rule.e_h0[end], rule.e_h1[end]
+        h0 = rule.e_h0[end]
         c0, hs = rule.e_c0[end], rule.e_sum[end]
         m0, m1 = delta[..., i0], delta[..., i1]
         g0, g1 = ddel[..., i0], ddel[..., i1]

@@ -52,7 +52,7 @@ class SegmentTangents:
         if names:
             self._ode_jacobian(N.dense.size * nseg, names, tuple(param_derivs))
 
-    def _split(self, jac, F, nd, param_derivs, p_off):
+    def _split(self, jac, F, param_derivs):
         """F (len(of), ncol, nn) -> Fx (nn, n_of, nx), Fu (nn, n_of, nu), Fp (nn, n_of, np) | None,
         Ft (nn, n_of) | None: the derivative w.r.t. the time (s), through every time input."""
         N = self.N
@@ -103,7 +103,6 @@ class SegmentTangents:
         kbuf = np.empty((nx, nseg))
         N.set_params(ev, pvals, nseg)
         states, controls = N.spec.states, N.spec.control_names
-        rate_slots = [ev.output_slot(s.rate_source) for s in states]
 
         def fj(X, u, t):
             k = rhs(X, u, t, kbuf)  # sets the time inputs too
@@ -114,7 +113,7 @@ class SegmentTangents:
             for j, c in enumerate(controls):
                 ev.set_input(c, u[j])
             F = jac.evaluate(computed=True)
-            return (np.array(k, dtype=float),) + self._split(jac, F, nd, param_derivs, nz)
+            return (np.array(k, dtype=float),) + self._split(jac, F, param_derivs)
 
         # the controls and their tangents at the stage, path and dense times
         ntau = N.plan.tau.size
@@ -130,7 +129,7 @@ class SegmentTangents:
                 duall[:, :, j, nx + j * nc:nx + (j + 1) * nc] = T.transpose(1, 0, 2)
         ust, dust = uall[:ntau], duall[:ntau]
         P = N.npath
-        upath, dupath = uall[ntau:ntau + P], duall[ntau:ntau + P]
+        dupath = duall[ntau:ntau + P]
         ddt = np.zeros(nd)
         ddt[nz - 1] = 1.0
         S0 = np.zeros((nseg, nx, nd))
@@ -139,7 +138,7 @@ class SegmentTangents:
         with np.errstate(all="ignore"):
             res = propagate_tangent(fj, x0, S0, dt, N.plan, ust if nu else None, dust if nu else None, ddt,
                                     p_cols if npar else None, t0=t0, flown=flown, rates=want_rates, dt0=e_t0)
-        xf, S, rec, S_rec = res[:4]
+        _, S, rec, S_rec = res[:4]
         ny_raw = Y0.shape[1]
         J = np.zeros((nseg, ny_raw, nd))
         J[:, :nx] = S
@@ -173,8 +172,6 @@ class SegmentTangents:
     def _peak_tangents(self, rec, S_rec, R, dR, h, dh, ud, dud, pvals, param_derivs, nd, nz, t0, ddt, e_t0):
         """Per peak, the tangents (B, 2, K, nd) of its knot values and slopes (peaks.py)."""
         N = self.N
-        D = N.dense
-        nb = h.size
         out = []
         outputs = {}
         names = [pk.source[1] for pk in N.peaks if pk.source[0] == "output"]
@@ -192,7 +189,6 @@ class SegmentTangents:
                 dV = dv.transpose(1, 0, 2)
                 dS = sample_slopes(dv, 0).transpose(1, 0, 2)
             out.append(np.stack([dV, dS], axis=1))
-        assert all(o.shape[0] == nb for o in out)
         return out
 
     def _dense_output_tangents(self, names, rec, S_rec, R, dR, h, dh, ud, dud, pvals, param_derivs, nd, nz,
@@ -225,7 +221,7 @@ class SegmentTangents:
             N.set_time(ev, (t0[None, :] + D.tau[:, None] * dtd[None, :]).reshape(nn))
         with np.errstate(all="ignore"):
             F = jac.evaluate()
-        Fx, Fu, Fp, Ft = self._split(jac, F, nd, param_derivs, nz)                # (nn, n_of, .)
+        Fx, Fu, Fp, Ft = self._split(jac, F, param_derivs)                # (nn, n_of, .)
         d = np.einsum("noi,nid->nod", Fx, dxd.reshape(nn, N.nx, nd))
         if Fu is not None:
             d += np.einsum("noj,njd->nod", Fu, dud.reshape(nn, N.nu, nd))
