@@ -267,21 +267,36 @@ def airbreathing_parameters(options) -> dict:
     return params
 
 
-def _reversed_nodes(inputs):
-    """Nodes with a negative Mach number (bool array), or None if there are none."""
-    bad = np.real(np.asarray(inputs["mach"])) < 0.0  # False for NaN: a NaN goes on to the FMU and comes back NaN
-    return bad if bad.any() else None
+THROTTLE_MARGIN = 1e-3  # the engine FMU's tolerance around [0, 1] (ENGINE_THROTTLE_MARGIN of its C model)
 
 
-class _WithMach:
-    """The component's inputs with Mach 0 at the given nodes (a mapping by name, as compute reads them)."""
+class _InDomain:
+    """The component's inputs brought into the engine's domain (a mapping by name, as compute reads
+    them): Mach 0 at the `reversed` nodes (Mach < 0), throttle clipped to the FMU's margin."""
 
-    def __init__(self, inputs, bad):
+    def __init__(self, inputs, reversed_nodes, throttle):
         self._inputs = inputs
-        self._mach = np.where(bad, 0.0, inputs["mach"])
+        self.reversed = reversed_nodes
+        mach = inputs["mach"]
+        self._vals = {"mach": mach if reversed_nodes is None else np.where(reversed_nodes, 0.0, mach),
+                      "throttle": throttle}
+
+    @classmethod
+    def of(cls, inputs):
+        """None if every node is inside the domain already."""
+        mach = np.real(np.asarray(inputs["mach"]))
+        rev = mach < 0.0  # False for NaN: a NaN goes on to the FMU and comes back NaN
+        tau = inputs["throttle"]
+        t = np.real(np.asarray(tau))
+        out = (t < -THROTTLE_MARGIN) | (t > 1.0 + THROTTLE_MARGIN)
+        if not rev.any() and not out.any():
+            return None
+        if out.any():
+            tau = np.where(out, np.clip(t, -THROTTLE_MARGIN, 1.0 + THROTTLE_MARGIN), tau)  # saturated: no slope
+        return cls(inputs, rev if rev.any() else None, tau)
 
     def __getitem__(self, name):
-        return self._mach if name == "mach" else self._inputs[name]
+        return self._vals[name] if name in self._vals else self._inputs[name]
 
 
 class AirbreathingEngine(FMUComponent):
@@ -309,22 +324,25 @@ class AirbreathingEngine(FMUComponent):
     def model_parameters(self) -> dict:
         return airbreathing_parameters(self.options)
 
-    # The engine model's domain is Mach >= 0 (its FMU answers a negative Mach with an error, for the whole
-    # call). Inside a batched propagation a negative Mach is one failing candidate whose speed went below
-    # zero in a stage; its nodes are not handed to the FMU and get NaN outputs, which stop that lane at
-    # its last good state (the graded fitness), while the other lanes of the batch go on.
+    # The engine model's domain is Mach >= 0 and throttle in [0, 1] (its FMU refuses anything else, for the
+    # whole call). Inside a batched propagation a negative Mach is one failing candidate whose speed went
+    # below zero in a stage: its nodes are not handed to the FMU and get NaN outputs, which stop that lane
+    # at its last good state (the graded fitness) while the other lanes go on. A throttle command past the
+    # FMU's margin (an optimiser's trial point a little outside its bounds) saturates there, as an engine
+    # control would; within the margin, finite-difference steps across 0 and 1 see the smooth formula.
     def compute(self, inputs, outputs):
-        bad = _reversed_nodes(inputs)
-        if bad is None:
+        dom = _InDomain.of(inputs)
+        if dom is None:
             super().compute(inputs, outputs)
             return
-        super().compute(_WithMach(inputs, bad), outputs)
-        for name in self._out_names:
-            outputs[name][bad] = np.nan
+        super().compute(dom, outputs)
+        if dom.reversed is not None:
+            for name in self._out_names:
+                outputs[name][dom.reversed] = np.nan
 
     def compute_partials(self, inputs, partials):
-        bad = _reversed_nodes(inputs)
-        super().compute_partials(inputs if bad is None else _WithMach(inputs, bad), partials)
+        dom = _InDomain.of(inputs)
+        super().compute_partials(inputs if dom is None else dom, partials)
 
     def fmu_settings(self):
         self._params = self.model_parameters()

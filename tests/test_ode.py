@@ -130,10 +130,7 @@ def test_out_of_range_inputs_no_nan(mode):
     if mode == "airbreathing":
         # The engine FMU refuses throttle outside [0, 1] and Mach < 0 (its formula would give a
         # negative fuel flow, thrust and Isp). Backwards flight: the engine's outputs, and so the rates,
-        # are NaN at that node only (a propagation stops that lane); an out-of-range throttle is an error.
-        with pytest.raises(om.AnalysisError, match=r"throttle\[2\] = 1.5 is outside the model's domain"):
-            prob.run_model()
-        prob.set_val("throttle", [1.0, 0.0, 1.0, 0.2, 1.0])
+        # are NaN at that node only (a propagation stops that lane); the throttle command saturates.
         prob.run_model()
         for name in ("thrust", "v_dot", "m_dot"):
             v = prob.get_val(name)

@@ -6,8 +6,8 @@ import openmdao.api as om
 import pytest
 
 from disciplines.environment import us76
-from disciplines.propulsion import (DEPLETION_WIDTH, AirbreathingEngine, PropellantDepletion, Rocket,
-                                   depletion_factor)
+from disciplines.propulsion import (DEPLETION_WIDTH, THROTTLE_MARGIN, AirbreathingEngine, PropellantDepletion,
+                                   Rocket, depletion_factor)
 from helpers import partials_error, run_component
 from mdo.fmu import FMUComponent
 from mdo.fmu.build import engine_fmu_path
@@ -118,15 +118,22 @@ def test_airbreather_partials(preset):
 
 def test_airbreather_out_of_range_finite():
     """Far outside the atmosphere table and the Isp bell: finite. Outside the model's domain (throttle
-    outside [0, 1]): an AnalysisError naming the input and the node, from the FMU's status."""
+    outside [0, 1]): the FMU's AnalysisError naming the input and the node; the discipline saturates."""
     h = np.array([-60e3, -5e3, 0.0, 86e3, 130e3, 1e6, 5e7])
     mach = np.array([0.0, 0.0, 1e-12, 30.0, 1e3, 1e4, 5.0])
     tau = np.array([0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 1.0])
     at = np.arange(h.size)
+    fmu = dict(fmu=str(engine_fmu_path("3.0")), num_nodes=h.size, variables={"altitude": "h"})
     for bad, said in ((dict(mach=mach, throttle=np.where(at == 4, 1.5, tau)), r"throttle\[4\] = 1.5"),
                       (dict(mach=mach, throttle=np.where(at == 0, -1.0, tau)), r"throttle\[0\] = -1")):
         with pytest.raises(om.AnalysisError, match=said + " is outside the model's domain"):
-            run_component(AirbreathingEngine(num_nodes=h.size), dict(h=h, **bad))
+            run_component(FMUComponent(**fmu), dict(h=h, **bad))
+        # the discipline saturates the command at the FMU's margin instead
+        sat = run_component(AirbreathingEngine(num_nodes=h.size), dict(h=h, **bad))
+        clipped = np.clip(bad["throttle"], -THROTTLE_MARGIN, 1 + THROTTLE_MARGIN)
+        ref = run_component(AirbreathingEngine(num_nodes=h.size), dict(h=h, mach=mach, throttle=clipped))
+        for name in ("thrust", "mdot", "isp"):
+            assert np.array_equal(sat.get_val(name), ref.get_val(name)), name
     prob = run_component(AirbreathingEngine(num_nodes=h.size), dict(h=h, mach=mach, throttle=tau))
     for name in ("thrust", "mdot", "isp"):
         assert np.all(np.isfinite(prob.get_val(name))), name
