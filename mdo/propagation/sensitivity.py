@@ -53,6 +53,7 @@ def propagate_tangent(fj: TangentRHS, x0: np.ndarray, S0: np.ndarray, dt: np.nda
     """
     tab = plan.tableau
     steps, s = plan.steps, tab.stages
+    fsal = plan.fsal
     x = np.array(x0, dtype=float, copy=True)
     nx, nb = x.shape
     S = np.array(S0, dtype=float, copy=True)
@@ -110,7 +111,7 @@ def propagate_tangent(fj: TangentRHS, x0: np.ndarray, S0: np.ndarray, dt: np.nda
                     K[0] = np.where(active, K[0], 0.0)
                     dK[0] = np.where(active[:, None, None], dK[0], 0.0)
                 continue
-            if tab.fsal and i == s - 1:
+            if fsal and i == s - 1:
                 break  # evaluated at the new state below (it is the next step's first stage)
             X, dX = x, S
             if i and a_nz[i]:
@@ -126,7 +127,7 @@ def propagate_tangent(fj: TangentRHS, x0: np.ndarray, S0: np.ndarray, dt: np.nda
         for j, bj in b_nz:
             x += (bj * h) * K[j]
             S += bj * (hb * dK[j] + K[j].T[:, :, None] * dh[None, None, :])
-        if tab.fsal and (step < steps - 1 or rates):
+        if fsal and (step < steps - 1 or rates):
             nxt = step + 1 if step < steps - 1 else None
             ti = plan._stage_list[step][s - 1]
             # the next step's first stage; after the last step, the rate at the segment end, which a
@@ -144,7 +145,7 @@ def propagate_tangent(fj: TangentRHS, x0: np.ndarray, S0: np.ndarray, dt: np.nda
     for n, f in plan._rec_repeats:
         rec[:, n] = rec[:, f]
         S_rec[n] = S_rec[f]
-    if rates and not tab.fsal:
+    if rates and not fsal:
         act = None if freeze is None else (freeze >= steps)
         R[:, steps], dR[steps] = stage(x, S, len(plan.tau) - 1, None if act is None or act.all() else act)
     if rates:

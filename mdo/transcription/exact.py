@@ -104,14 +104,18 @@ class SegmentTangents:
         N.set_params(ev, pvals, nseg)
         states, controls = N.spec.states, N.spec.control_names
 
+        # where each state and control row goes in the components' input dicts (FastODE.set_input's
+        # targets), written directly: a compiled kernel reads the rows and leaves the dicts alone
+        feeds = [(i, ev._targets[s.name]) for i, s in enumerate(states) if s.in_ode]
+        cfeeds = [(j, ev._targets[c]) for j, c in enumerate(controls)]
+
         def fj(X, u, t):
             k = rhs(X, u, t, kbuf)  # sets the time inputs too
-            # every input a component reads, states and controls included, for compute_partials
-            for i, s in enumerate(states):
-                if s.in_ode:
-                    ev.set_input(s.name, X[i])
-            for j, c in enumerate(controls):
-                ev.set_input(c, u[j])
+            for rows, src in ((feeds, X), (cfeeds, u)):
+                for i, targets in rows:
+                    v = src[i]
+                    for d, key, fac, off in targets:
+                        d[key] = v if (fac == 1.0 and off == 0.0) else (v + off) * fac
             F = jac.evaluate(computed=True)
             return (np.array(k, dtype=float),) + self._split(jac, F, param_derivs)
 
