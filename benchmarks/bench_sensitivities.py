@@ -7,12 +7,15 @@
    and the cost of one propagation Jacobian of each phase at the start.
 2. The cost of one propagation Jacobian on the ascent's 4x finer grid (8 + 16 segments).
 3. The same for dymos's MinTimeClimbODE (numpy components, no compiled kernels), 8 segments.
+With --perturbed, the NLP of 1. also from the heuristic laws with perturbed angles of attack
+(deg, phase 1 and 2; the starts of the earlier perturbed-start study; several minutes).
 The last line is JSON.
 
-    python benchmarks/bench_sensitivities.py
+    python benchmarks/bench_sensitivities.py [--perturbed]
 """
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 import sys
@@ -86,7 +89,26 @@ def _min_time_climb_jacobian_ms(repeat=3):
     return out
 
 
+PERTURBED = ((5.2, 20.0), (4.8, 20.5), (5.0, 19.0), (5.0, 21.0), (4.5, 20.0), (5.5, 20.0), (5.3, 20.3),
+             (5.4, 20.7))
+
+
+def _solve(deriv, alpha_deg=None):
+    prob, traj = _problem(deriv)
+    laws = None if alpha_deg is None else ascent.heuristic_laws(alpha=np.radians(alpha_deg))
+    try:
+        r = ascent.solve(prob, traj, laws=laws)
+    except Exception as exc:  # a failed solve is a figure too
+        return {"error": f"{type(exc).__name__}: {exc}"[:300]}
+    return {"success": bool(r["success"]), "m_p_kg": round(float(r["m_p_nlp"]), 2),
+            "m_p_refined_kg": round(float(r["m_p_refined"]), 2), "model_evals": int(r["model_evals"]),
+            "deriv_evals": int(r["deriv_evals"]), "wall_s": round(float(r["wall_s"]), 3)}
+
+
 def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--perturbed", action="store_true", help="also the perturbed heuristic starts")
+    args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     figures = {}
     fine = {}
@@ -98,19 +120,15 @@ def main(argv=None) -> int:
     print(figures, flush=True)
     for deriv in ("exact", "fd"):
         prob, traj = _problem(deriv)
-        jac = _jacobian_ms(prob, traj, deriv)
-        prob, traj = _problem(deriv)
-        try:
-            r = ascent.solve(prob, traj)
-        except Exception as exc:  # a failed solve is a figure too
-            figures[deriv] = {"error": f"{type(exc).__name__}: {exc}"[:300]}
-            print(deriv, "failed:", exc, flush=True)
-            continue
-        figures[deriv] = {"success": bool(r["success"]), "m_p_kg": round(float(r["m_p_nlp"]), 2),
-                          "m_p_refined_kg": round(float(r["m_p_refined"]), 2), "model_evals": int(r["model_evals"]),
-                          "deriv_evals": int(r["deriv_evals"]), "wall_s": round(float(r["wall_s"]), 3),
-                          "jacobian_ms": {k: round(v, 2) for k, v in jac.items()}}
+        figures[deriv] = dict(_solve(deriv), jacobian_ms={k: round(v, 2) for k, v in
+                                                          _jacobian_ms(prob, traj, deriv).items()})
         print(deriv, figures[deriv], flush=True)
+    if args.perturbed:
+        figures["perturbed"] = {}
+        for a in PERTURBED:
+            key = f"{a[0]}/{a[1]} deg"
+            figures["perturbed"][key] = {d: _solve(d, a) for d in ("exact", "fd")}
+            print(key, figures["perturbed"][key], flush=True)
     if all("m_p_kg" in figures.get(k, {}) for k in ("exact", "fd")):
         figures["m_p_diff_kg"] = round(figures["exact"]["m_p_kg"] - figures["fd"]["m_p_kg"], 2)
         figures["wall_ratio_exact_over_fd"] = round(figures["exact"]["wall_s"] / figures["fd"]["wall_s"], 3)
