@@ -54,6 +54,8 @@ import os
 from pathlib import Path
 
 import numpy as np
+import openmdao.api as om
+from openmdao.vectors.vector import Vector
 
 from disciplines.common import NodeComponent, declare_preset_options, node_arrays, one_real_node, preset_parameters
 from disciplines.environment import G0
@@ -325,9 +327,10 @@ class AirbreathingEngine(FMUComponent):
         return airbreathing_parameters(self.options)
 
     # The engine model's domain is Mach >= 0 and throttle in [0, 1] (its FMU refuses anything else, for the
-    # whole call). Inside a batched propagation a negative Mach is one failing candidate whose speed went
-    # below zero in a stage: its nodes are not handed to the FMU and get NaN outputs, which stop that lane
-    # at its last good state (the graded fitness) while the other lanes go on. A throttle command past the
+    # whole call). Inside the platform's batched propagation (plain arrays, not OpenMDAO vectors) a negative
+    # Mach is one failing candidate whose speed went below zero in a stage: its nodes are not handed to the
+    # FMU and get NaN outputs, which stop that lane at its last good state (the graded fitness) while the
+    # other lanes go on. Run by OpenMDAO itself, it is an AnalysisError, as the FMU's own answer would be. A throttle command past the
     # FMU's margin (an optimiser's trial point a little outside its bounds) saturates there, as an engine
     # control would; within the margin, finite-difference steps across 0 and 1 see the smooth formula.
     def compute(self, inputs, outputs):
@@ -335,6 +338,11 @@ class AirbreathingEngine(FMUComponent):
         if dom is None:
             super().compute(inputs, outputs)
             return
+        if dom.reversed is not None and isinstance(inputs, Vector):
+            # run by OpenMDAO (run_model, a driver's trial point): as the FMU would, and a driver backs off
+            k = int(np.flatnonzero(dom.reversed)[0])
+            raise om.AnalysisError(f"{self.pathname}: mach[{k}] = {float(np.real(inputs['mach'][k])):g} is outside "
+                                   f"the engine's domain (Mach >= 0)")
         super().compute(dom, outputs)
         if dom.reversed is not None:
             for name in self._out_names:

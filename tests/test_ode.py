@@ -129,12 +129,10 @@ def test_out_of_range_inputs_no_nan(mode):
         prob.set_val(name, val)
     if mode == "airbreathing":
         # The engine FMU refuses throttle outside [0, 1] and Mach < 0 (its formula would give a
-        # negative fuel flow, thrust and Isp). Backwards flight: the engine's outputs, and so the rates,
-        # are NaN at that node only (a propagation stops that lane); the throttle command saturates.
-        prob.run_model()
-        for name in ("thrust", "v_dot", "m_dot"):
-            v = prob.get_val(name)
-            assert np.isnan(v[3]) and np.all(np.isfinite(np.delete(v, 3))), name
+        # negative fuel flow, thrust and Isp). Backwards flight is an AnalysisError here (the batched
+        # propagator gets NaN at that node instead: test_propulsion); the throttle command saturates.
+        with pytest.raises(om.AnalysisError, match=r"mach\[3\] = -0.6\d* is outside the engine's domain"):
+            prob.run_model()
         prob.set_val("v", [300.0, 50.0, 8000.0, 200.0, 1e4])
     prob.run_model()
     for name in RATES + ("h", "mach", "q", "thrust", "lift", "drag"):

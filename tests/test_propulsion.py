@@ -146,18 +146,22 @@ def test_airbreather_out_of_range_finite():
 
 def test_airbreather_negative_mach_nodes_are_nan_and_the_others_exact():
     """A negative Mach is outside the engine FMU's domain: the FMU itself answers with an error for the
-    whole call; the engine discipline does not hand those nodes to it and gives them NaN (so that a
-    propagation stops just that lane), the other nodes' values being the FMU's own."""
+    whole call. Run by OpenMDAO, the engine discipline raises the same AnalysisError; evaluated on plain
+    arrays by the batched propagator (FastODE), it does not hand those nodes to the FMU and gives them NaN
+    (so that the propagation stops just those lanes), the other nodes' values being the FMU's own."""
     h = np.array([5e3, 12e3, 20e3, 25e3])
     mach = np.array([-0.08, 1.25, -3.0, 4.0])
     with pytest.raises(om.AnalysisError, match=r"mach\[0\] = -0.08 is outside the model's domain"):
         run_component(FMUComponent(fmu=str(engine_fmu_path("3.0")), num_nodes=h.size,
                                    variables={"altitude": "h"}), dict(h=h, mach=mach, throttle=1.0))
-    prob = run_component(AirbreathingEngine(num_nodes=h.size), dict(h=h, mach=mach, throttle=1.0))
+    with pytest.raises(om.AnalysisError, match=r"mach\[0\] = -0.08 is outside the engine's domain"):
+        run_component(AirbreathingEngine(num_nodes=h.size), dict(h=h, mach=mach, throttle=1.0))
     ref = run_component(AirbreathingEngine(num_nodes=h.size), dict(h=h, mach=np.abs(mach), throttle=1.0))
+    comp = ref.model.comp
+    outs = {name: np.zeros(h.size) for name in ("thrust", "mdot", "isp")}
+    comp.compute({"h": h, "mach": mach, "throttle": np.ones(h.size)}, outs)
     good = mach >= 0
-    for name in ("thrust", "mdot", "isp"):
-        v = prob.get_val(name)
+    for name, v in outs.items():
         assert np.all(np.isnan(v[~good])), name
         assert np.array_equal(v[good], ref.get_val(name)[good]), name
 
