@@ -298,3 +298,43 @@ def test_an_ambiguous_input_nothing_feeds_takes_its_first_targets_default(deriva
     # the same value in its own units
     assert p.get_val("p.propagate.x_final:x")[0] == pytest.approx(np.exp(-2.0), rel=1e-6)  # RK4, 40 steps: 1e-7
     np.testing.assert_allclose(p.get_val("p.ode.kk"), 120.0)
+
+
+class _Edge(om.ExplicitComponent):
+    """x' = x - 1 - u, defined for x <= 1 only (raises past it, as a strict FMU does): from x0 = 1
+    with u >= 0 the flown path stays inside, a difference step past x0 does not."""
+
+    def initialize(self):
+        self.options.declare("num_nodes", types=int)
+
+    def setup(self):
+        nn = self.options["num_nodes"]
+        self.add_input("x", shape=(nn,))
+        self.add_input("u", shape=(nn,))
+        self.add_output("xdot", shape=(nn,), tags=["dymos.state_rate_source:x"])
+        ar = np.arange(nn)
+        self.declare_partials("xdot", "x", rows=ar, cols=ar, val=1.0)
+        self.declare_partials("xdot", "u", rows=ar, cols=ar, val=-1.0)
+
+    def compute(self, inputs, outputs):
+        if np.any(inputs["x"] > 1.0):
+            raise om.AnalysisError("x past 1")
+        outputs["xdot"] = inputs["x"] - 1.0 - inputs["u"]
+
+
+def test_differences_that_leave_the_models_domain_fall_back_on_the_exact_sensitivities():
+    traj = Trajectory()
+    ph = Phase(_Edge, num_segments=1, num_control_nodes=2, steps_per_segment=40, method="rk4")
+    ph.add_state("x")
+    ph.add_control("u", lower=0.0, val=0.5)
+    ph.set_duration_bounds(1.0, 1.0)
+    traj.add_phase("p", ph)
+    traj.set_objective("p", "x")
+    p = om.Problem(model=traj, reports=False)
+    p.setup()
+    p.set_val("p.design.states:x", [1.0])
+    p.set_val("p.design.t_duration", [1.0])
+    p.run_model()
+    tot = p.compute_totals(of=["p.propagate.x_final:x"], wrt=["p.design.states:x"], return_format="array")
+    # x(1) = 1 + (x0 - 1) e - u (e - 1): d x(1) / d x0 = e (RK4's own map to ~1e-7)
+    assert tot[0, 0] == pytest.approx(np.e, rel=1e-6)

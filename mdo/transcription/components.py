@@ -3,10 +3,16 @@ sensitivities of the RK map or batched finite differences) and continuity (defec
 continuity)."""
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import openmdao.api as om
 
+from mdo.errors import InputError
+
 from mdo.transcription.numerics import T0_KEY, PhaseNumerics
+
+_log = logging.getLogger(__name__)
 
 
 def _grid(nseg, no, nw, row_stride=None, col_stride=None, shared_cols=False):
@@ -185,6 +191,33 @@ class PropagationComp(om.ExplicitComponent):
             U = np.zeros((N.nseg, 0, N.nc))
         return N.ms_z(X0, U, np.asarray(inputs["t_duration"], dtype=float))
 
+    def _ms_jacobian(self, N, z, pv, starts):
+        """The multiple-shooting Jacobian by the chosen method; where it fails (a perturbed lane
+        outside the model's domain makes the differences non-finite or the model raise), by the
+        other one: the exact sensitivities perturb nothing, and differences need no partials."""
+        exact, fd = N.ms_jacobian_exact, N.ms_jacobian
+        last, error = None, None
+        for k, method in enumerate([exact, fd] if self._exact else [fd, exact]):
+            if method == exact and not self._exact:
+                try:
+                    N.exact_tangents().check(N.nseg, self._derivs)
+                except InputError:
+                    break  # the ODE offers no partials of its own to fall back on
+            try:
+                res = method(z, pv, self._derivs, starts)
+            except om.AnalysisError as exc:
+                error = exc
+                continue
+            if np.all(np.isfinite(res[1])) and all(np.all(np.isfinite(v)) for v in res[2].values()):
+                if k:
+                    _log.info("%s: propagation derivatives by %s, the other method failed", self.pathname,
+                              "exact sensitivities" if method == exact else "differences")
+                return res
+            last = res
+        if last is not None:
+            return last  # non-finite: compute_partials says so
+        raise om.AnalysisError(f"{self.pathname}: propagation derivatives failed: {error}") from error
+
     @staticmethod
     def _starts(inputs):
         """Each segment's start time since the phase's start."""
@@ -233,10 +266,8 @@ class PropagationComp(om.ExplicitComponent):
             _, y, J, Jp = self._cache
         elif single:
             y, J, Jp = N.ss_jacobian(z, pv, self._derivs)
-        elif self._exact:
-            y, J, Jp = N.ms_jacobian_exact(z, pv, self._derivs, self._starts(inputs))
         else:
-            y, J, Jp = N.ms_jacobian(z, pv, self._derivs, self._starts(inputs))
+            y, J, Jp = self._ms_jacobian(N, z, pv, self._starts(inputs))
         Jt = Jp.pop(T0_KEY, None)
         if not np.all(np.isfinite(J)):
             raise om.AnalysisError(f"{self.pathname}: non-finite propagation derivatives")
