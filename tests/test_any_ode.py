@@ -322,9 +322,13 @@ class _Edge(om.ExplicitComponent):
         outputs["xdot"] = inputs["x"] - 1.0 - inputs["u"]
 
 
-def test_differences_that_leave_the_models_domain_fall_back_on_the_exact_sensitivities():
+@pytest.mark.parametrize("fd_in_compute", [False, True])
+def test_differences_that_leave_the_models_domain_fall_back_on_the_exact_sensitivities(fd_in_compute):
+    """(fd_in_compute: the perturbed copies are propagated with the point; their failure is not the
+    point's.)"""
     traj = Trajectory()
-    ph = Phase(_Edge, num_segments=1, num_control_nodes=2, steps_per_segment=40, method="rk4")
+    ph = Phase(_Edge, num_segments=1, num_control_nodes=2, steps_per_segment=40, method="rk4",
+               fd_in_compute=fd_in_compute)
     ph.add_state("x")
     ph.add_control("u", lower=0.0, val=0.5)
     ph.set_duration_bounds(1.0, 1.0)

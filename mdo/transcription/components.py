@@ -233,9 +233,15 @@ class PropagationComp(om.ExplicitComponent):
         pv = self._pvals(inputs)
         single = self.options["mode"] == "single"
         self._cache = None
+        y = None
         if self.options["fd_in_compute"] and not self._derivs and not self._exact and not self._timed:
-            y, J, Jp = (N.ss_jacobian if single else N.ms_jacobian)(z, pv, ())
-            self._cache = (self._key(z, pv), y, J, Jp)
+            try:
+                y, J, Jp = (N.ss_jacobian if single else N.ms_jacobian)(z, pv, ())
+                self._cache = (self._key(z, pv), y, J, Jp)
+            except om.AnalysisError:
+                pass  # a perturbed copy failed, not the point: evaluate it alone
+        if y is not None:
+            pass
         elif single:
             y = N.ss_eval_lanes(z[None, :], pv)[0]
         else:
