@@ -342,3 +342,23 @@ def test_differences_that_leave_the_models_domain_fall_back_on_the_exact_sensiti
     tot = p.compute_totals(of=["p.propagate.x_final:x"], wrt=["p.design.states:x"], return_format="array")
     # x(1) = 1 + (x0 - 1) e - u (e - 1): d x(1) / d x0 = e (RK4's own map to ~1e-7)
     assert tot[0, 0] == pytest.approx(np.e, rel=1e-6)
+
+
+@pytest.mark.parametrize("transcription", ["multiple", "single"])
+def test_set_initial_state_is_the_first_phases_initial_state(transcription):
+    traj = Trajectory(transcription=transcription)
+    ph = Phase(Push, num_segments=2, num_control_nodes=2, steps_per_segment=2, method="rk4")
+    ph.add_state("x", fix_initial=True)
+    ph.add_control("u", val=1.0)
+    ph.set_duration_bounds(0.5, 0.5)
+    traj.add_phase("p", ph)
+    traj.set_objective("p", "x")
+    traj.set_initial_state("x", 3.0)
+    p = om.Problem(model=traj, reports=False)
+    p.setup()
+    p.set_val("p.design.t_duration", [0.5, 0.5])
+    if transcription == "multiple":
+        p.set_val("p.design.states:x", 3.5, indices=[1])  # the second segment's: the first is the default
+    p.run_model()
+    # x' = u = 1 from x(0) = 3
+    np.testing.assert_allclose(p.get_val("p.propagate.x_final:x"), [3.5, 4.0], rtol=1e-14)

@@ -57,6 +57,7 @@ class Phase(om.Group):
         self.linked_initial_controls: set[str] = set()
         self.next_phase_control_bounds: dict[str, tuple] = {}
         self._numerics: PhaseNumerics | None = None
+        self.initial_values: dict[str, float] = {}  # the Trajectory's set_initial_state, first phase
         self.validity: list[tuple[str, float | None, float | None]] = []
 
     # -------------------------------------------------------------- user API
@@ -148,7 +149,9 @@ class Phase(om.Group):
         ivc = self.add_subsystem("design", om.IndepVarComp())
         if not single:
             for s in spec.states:
-                ivc.add_output(f"states:{s.name}", val=np.zeros(nseg), units=s.units)
+                val = np.zeros(nseg)
+                val[0] = self.initial_values.get(s.name, 0.0)  # Trajectory.set_initial_state
+                ivc.add_output(f"states:{s.name}", val=val, units=s.units)
         for c in spec.controls:
             ivc.add_output(f"controls:{c.name}", val=np.full((nseg, nc), c.val), units=c.units)
         d0 = spec.duration_lower if spec.duration_lower is not None else 1.0
@@ -197,6 +200,11 @@ class Phase(om.Group):
             else:
                 self.promotes("ode", inputs=[(p.name, f"parameters:{p.name}")])
             self.set_input_defaults(f"parameters:{p.name}", val=p.val, units=p.units)
+        if single:
+            for s in spec.states:
+                if s.name in self.initial_values:
+                    self.set_input_defaults(f"initial_states:{s.name}", val=self.initial_values[s.name],
+                                            units=s.units)
         self._add_problem_terms(single)
 
     def _dv(self, name, lower, upper, ref, indices, label):

@@ -104,7 +104,8 @@ class Trajectory(om.Group):
         self.links.append((a, b))
 
     def set_initial_state(self, name, value):
-        """Value of a fixed initial state of the first phase."""
+        """Value of an initial state of the first phase: the default of its design variable (multiple
+        shooting: the first segment's initial state) or input (single shooting)."""
         self.initial_values[name] = float(value)
 
     def set_objective(self, phase=None, name=None, loc="final", scale=1.0, offset=0.0, time_weight=0.0,
@@ -146,6 +147,7 @@ class Trajectory(om.Group):
             ph.mode = self.transcription
             ph.is_first = name not in linked_b
             ph.bounds_as_constraints = self.bounds_as_constraints
+            ph.initial_values = dict(self.initial_values) if i == 0 else {}
             # a phase without parameters has nothing to promote (OpenMDAO rejects a pattern that
             # matches nothing)
             self.add_subsystem(name, ph, promotes_inputs=["parameters:*"] if ph.spec.params else [])
