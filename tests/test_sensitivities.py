@@ -309,14 +309,22 @@ def test_pchip_node_tangents_match_differences_and_are_one_sided_at_a_kink():
 
 
 # ------------------------------------------------------------ whole problems
-def _richardson_totals(p, rel=1e-4):
+def _richardson_totals(p, rel=1e-4, steps=None):
     """Totals of the driver's responses w.r.t. its design variables by fourth-order differences of
-    run_model (unscaled), and the analytic ones from compute_totals, as two (n_resp, n_dv) arrays."""
+    run_model (unscaled), and the analytic ones from compute_totals, as two (n_resp, n_dv) arrays
+    (linear constraints, whose totals OpenMDAO keeps apart, left out). steps: a function of
+    (design variable name, its values, its ref) giving the steps, else rel * max(|x|, 1)."""
     drv = p.driver
     dvs = drv.get_design_var_values(driver_scaling=False)
     names = list(dvs)
     x0 = np.concatenate([np.ravel(dvs[n]) for n in names])
     sizes = [np.size(dvs[n]) for n in names]
+    if steps is None:
+        h = rel * np.maximum(np.abs(x0), 1.0)
+    else:
+        h = np.concatenate([np.broadcast_to(steps(n, np.ravel(dvs[n]), 1.0 / (drv._designvars[n]["scaler"] or 1.0)),
+                                            (np.size(dvs[n]),)) for n in names])
+    linear = {k for k, m in drv._cons.items() if m.get("linear")}
 
     def setx(x):
         off = 0
@@ -336,13 +344,13 @@ def _richardson_totals(p, rel=1e-4):
         setx(x)
         p.run_model()
         r = {**drv.get_constraint_values(driver_scaling=False), **drv.get_objective_values(driver_scaling=False)}
-        return np.concatenate([np.ravel(r[k]) for k in sorted(r)])
+        return np.concatenate([np.ravel(r[k]) for k in sorted(r) if k not in linear])
 
-    want = richardson(responses, x0, rel * np.maximum(np.abs(x0), 1.0))
+    want = richardson(responses, x0, h)
     setx(x0)
     p.run_model()
     tot = p.compute_totals(driver_scaling=False, return_format="flat_dict")
-    keys = sorted({**drv.get_constraint_values(), **drv.get_objective_values()})
+    keys = sorted(k for k in {**drv.get_constraint_values(), **drv.get_objective_values()} if k not in linear)
     rows = []
     for k in keys:
         blocks = [np.atleast_2d(tot[(k, n)]) if (k, n) in tot else None for n in names]
@@ -391,3 +399,27 @@ def test_check_totals_with_interval_constraints_on_a_state_a_control_and_an_ode_
     p.run_model()
     got, want = _richardson_totals(p)
     assert _rel(got, want) < 1e-8
+
+
+def test_check_totals_of_the_ascent_with_exact_propagation_derivatives():
+    """The ascent's multiple-shooting NLP (2 + 4 segments, the FMU engine, interval peaks on v) at
+    a perturbed heuristic start with every control off its bounds and off pchip's switches."""
+    from disciplines import ascent
+    from mdo.study import build as B
+    st = ascent.study()
+    st.extra["phase_options"] = {"derivatives": "exact"}
+    p, traj = B.build_problem(st, "multiple", driver=True)
+    laws = ascent.heuristic_laws(alpha=np.radians((5.3, 20.3)))
+    g = single_to_multiple(traj, ascent._heuristic_start(st, traj, laws))
+    rng = np.random.default_rng(0)
+    for ph in g["phases"].values():
+        c = ph["controls"]
+        c["throttle"] = np.clip(c["throttle"] - rng.uniform(0.02, 0.08, c["throttle"].shape), 0.41, 0.99)
+        c["alpha"] = c["alpha"] * rng.uniform(0.9, 1.1, c["alpha"].shape)
+    set_guess(p, traj, g)
+    p.run_model()
+    # on each variable's scale; the controls' finer (the oracle's truncation error is larger there)
+    got, want = _richardson_totals(p, steps=lambda name, x, ref: (1e-5 if "controls" in name else 1e-4) * ref)
+    ref = np.concatenate([np.broadcast_to(1.0 / (m["scaler"] or 1.0), (m["size"],))
+                          for m in p.driver._designvars.values()])
+    assert _rel(got * ref, want * ref) < 1e-8
