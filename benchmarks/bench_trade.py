@@ -1,12 +1,14 @@
 """Speed-up of a trade study on 2 local worker processes over 1, and the wall time per point.
 
-Default study: the brachistochrone trade of the tests at 4 values of g, without warm starts (so the four points
-form one wave and can all run side by side) and with a finer transcription (8 segments of 3 control nodes) so
-that a point costs more than starting a worker. Any study with a trade section can be given instead. The trade
+Default study: the ascent's S_ref trade (studies/trade_sref.yaml) at 4 values, 275-350 m^2, without warm starts
+(so the four points form one wave and can all run side by side); a point, a full NLP with refinement, costs
+about 9 s, well above the ~2 s a worker takes to start. Any study with a trade section can be given instead
+(`--quick`: the tests' brachistochrone trade at 4 values of g, 0.7 s a point, where starting the workers costs
+more than the points: a speed-up below 1). The trade
 runs serially, then on 2 workers, into temporary directories; the two trade.csv files must be identical. The
 last line is one JSON object.
 
-    python benchmarks/bench_trade.py [STUDY.yaml] [--workers 2]
+    python benchmarks/bench_trade.py [STUDY.yaml] [--workers 2] [--quick]
 """
 from __future__ import annotations
 
@@ -24,6 +26,15 @@ TESTS = os.path.join(ROOT, "tests")
 
 DEFAULT = """extends: {base}
 study: bench_trade
+trade:
+  grid:
+    S_ref: {{from: 275 m**2, to: 350 m**2, points: 4}}
+  warm_start: false
+outputs: {{recorder: false, figures: [png]}}
+"""
+
+QUICK = """extends: {base}
+study: bench_trade_quick
 phases:
   p0: {{segments: 8, control_nodes: 3, steps_per_segment: 16, path_points: 5}}
 trade:
@@ -38,6 +49,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("study", nargs="?", help="a study with a trade section (default: see above)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--quick", action="store_true", help="the tests' brachistochrone trade instead of the ascent's")
     args = ap.parse_args(argv)
     warnings.filterwarnings("ignore")
     os.environ.setdefault("PYTHONWARNINGS", "ignore")
@@ -53,7 +65,10 @@ def main(argv=None) -> int:
         if path is None:
             path = os.path.join(tmp, "bench_trade.yaml")
             with open(path, "w") as fh:
-                fh.write(DEFAULT.format(base=os.path.join(TESTS, "studies", "trade_brachistochrone.yaml")))
+                if args.quick:
+                    fh.write(QUICK.format(base=os.path.join(TESTS, "studies", "trade_brachistochrone.yaml")))
+                else:
+                    fh.write(DEFAULT.format(base=os.path.join(ROOT, "studies", "trade_sref.yaml")))
         study = load(path)
         walls, per_point = {}, {}
         for w in (1, args.workers):
