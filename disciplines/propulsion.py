@@ -330,9 +330,10 @@ class AirbreathingEngine(FMUComponent):
     # whole call). Inside the platform's batched propagation (plain arrays, not OpenMDAO vectors) a negative
     # Mach is one failing candidate whose speed went below zero in a stage: its nodes are not handed to the
     # FMU and get NaN outputs, which stop that lane at its last good state (the graded fitness) while the
-    # other lanes go on. Run by OpenMDAO itself, it is an AnalysisError, as the FMU's own answer would be. A throttle command past the
-    # FMU's margin (an optimiser's trial point a little outside its bounds) saturates there, as an engine
-    # control would; within the margin, finite-difference steps across 0 and 1 see the smooth formula.
+    # other lanes go on. Run by OpenMDAO itself, it is an AnalysisError, as the FMU's own answer would be.
+    # A throttle command past the FMU's margin (an optimiser's trial point a little outside its bounds)
+    # saturates there, as an engine control would; within the margin, finite-difference steps across 0 and 1
+    # see the smooth formula.
     def compute(self, inputs, outputs):
         dom = _InDomain.of(inputs)
         if dom is None:
