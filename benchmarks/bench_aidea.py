@@ -44,6 +44,8 @@ from typing import Callable
 
 import numpy as np
 
+import workdir  # noqa: F401  (OpenMDAO's output folders out of the working tree)
+
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 # --- test functions (batched: X of shape (n, D) -> n values) --------------------------------------

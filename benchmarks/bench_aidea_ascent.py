@@ -21,6 +21,8 @@ import warnings
 
 import numpy as np
 
+import workdir  # noqa: F401  (OpenMDAO's output folders out of the working tree)
+
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 

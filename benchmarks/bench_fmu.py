@@ -17,6 +17,8 @@ import timeit
 from pathlib import Path
 
 import numpy as np
+
+import workdir  # noqa: F401  (OpenMDAO's output folders out of the working tree)
 import openmdao.api as om
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))

@@ -28,6 +28,8 @@ import json
 import time
 
 import numpy as np
+
+import workdir  # noqa: F401  (OpenMDAO's output folders out of the working tree)
 import openmdao.api as om
 
 from disciplines.ode import PAPER_CONTROLS, PAPER_INITIAL_STATE, SpaceplaneODE

@@ -25,6 +25,8 @@ import warnings
 
 import numpy as np
 
+import workdir  # noqa: F401  (OpenMDAO's output folders out of the working tree)
+
 
 def _single_shooting_rate(steps, method, n, repeats, rounds=3, jit=True):
     import os

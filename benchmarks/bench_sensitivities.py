@@ -23,6 +23,8 @@ import time
 
 import numpy as np
 
+import workdir  # noqa: F401  (OpenMDAO's output folders out of the working tree)
+
 from disciplines import ascent
 from mdo.study import build as B
 from mdo.transcription.guess import set_guess, single_to_multiple

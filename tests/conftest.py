@@ -4,19 +4,26 @@ Plain helper functions shared by several test modules live in tests/helpers.py.
 """
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import tempfile
 
 import pytest
 
+# One temporary folder for what the test run writes outside pytest's own tmp_path, removed when it ends
+_RUN_TMP = tempfile.mkdtemp(prefix="mdo-tests-")
+atexit.register(shutil.rmtree, _RUN_TMP, ignore_errors=True)
+
 # OpenMDAO writes each problem's coloring files and reports under <workdir>/<problem name>_out: keep them out
 # of the working tree (a subprocess a test starts inherits this too)
-os.environ.setdefault("OPENMDAO_WORKDIR", tempfile.mkdtemp(prefix="mdo-tests-openmdao-"))
+os.environ.setdefault("OPENMDAO_WORKDIR", os.path.join(_RUN_TMP, "openmdao"))
+os.makedirs(os.environ["OPENMDAO_WORKDIR"], exist_ok=True)
 
 try:  # hypothesis keeps its example database and caches out of the working tree as well
     from hypothesis.configuration import set_hypothesis_home_dir
 
-    set_hypothesis_home_dir(tempfile.mkdtemp(prefix="mdo-tests-hypothesis-"))
+    set_hypothesis_home_dir(os.path.join(_RUN_TMP, "hypothesis"))
 except ImportError:
     pass
 
