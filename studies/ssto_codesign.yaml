@@ -33,7 +33,7 @@ phases:
       m: null               # the burnout bound is the payload's: final mass - dry mass(design) >= 0
 
 objective:
-  label: minus payload
+  label: payload
   phase: null
   name: null
   loc: null

@@ -340,3 +340,25 @@ def test_engine_trade_study_reads_and_its_payload_subtracts_the_points_dry_mass(
     r = {"_report": SimpleNamespace(final_state={"rocket": {"m": 52000.0}}),
          "solution": {"vehicle": {"m_dry": np.array([_dry_mass(300.0, 4e6, 1.4)])}}}
     assert _figure_of_merit(tr, pt, r) == pytest.approx(52000.0 - _dry_mass(300.0, 4e6, 1.4), rel=1e-14)
+
+
+def test_tables_report_the_payload_not_its_negative():
+    """J = -payload is minimised; Table II, its best line and the objective label speak of the payload."""
+    from mdo.study.runner import table_md
+
+    sols = [{"id": "heuristic_1", "label": "heuristic", "certified": True, "objective_refined": -7817.5},
+            {"id": "heuristic_2", "label": "heuristic", "certified": True, "objective_refined": -686.7}]
+    summary = {"study": {"name": "ssto_codesign", "objective": "payload", "objective_units": "kg",
+                         "objective_reported_sign": -1.0},
+               "strategies": {"heuristic": {"runs": 1, "planned": 1, "certified_runs": 1, "best_objective": -7817.5,
+                                            "within_0.5%_of_strategy_best": 1, "evaluations": 10, "wall_s": 1.0}},
+               "runs": [{"run": "heuristic", "strategy": "heuristic", "status": "ok", "seed": None, "evals": 10,
+                         "wall_s": 1.0, "solutions": sols}],
+               "best": {"objective_refined": -7817.5, "strategy": "heuristic", "run": "heuristic",
+                        "label": "heuristic"}}
+    text = table_md(summary)
+    assert "| 686.7 | 4252.1 | 7817.5 |" in text  # the payload's min / mean / max
+    assert "best 7817.5 kg" in text and "Best certified solution: 7817.5 kg" in text
+    assert "-7817.5" not in text and "-686.7" not in text
+    study = load(CODESIGN)
+    assert study.objective.label == "payload" and study.objective.reported(-7817.5) == 7817.5

@@ -164,8 +164,8 @@ def read_payload_objective(sec: Section, phases, vs: VehicleStudy | None) -> Obj
     lower = psec.take("lower", quantity(st.units), None)
     psec.done()
     ref = sec.take("ref", quantity(st.units, 0.0, strict_lower=True), 1.0)
-    label = sec.take("label", text(), "minus payload")
+    label = sec.take("label", text(), "payload")
     sec.done()
     return Objective(pn, state, "final", -1.0, 0.0, ref, label, st.units, 0.0, vehicle_terms={minus: 1.0},
-                     payload_lower=lower)
+                     payload_lower=lower, report_sign=-1.0)
 

@@ -203,7 +203,7 @@ def _objectives_figure(plt, d, summary, study, fmt):
             if v is None or not sol.get("success"):
                 continue
             ok = bool(sol.get("certified"))
-            ax.plot(i, v, "o" if ok else "x", color="C0" if ok else "C3", ms=5)
+            ax.plot(i, study.objective.reported(v), "o" if ok else "x", color="C0" if ok else "C3", ms=5)
         xs.append(i)
         labels.append(r["run"])
     ax.plot([], [], "o", color="C0", label="certified")

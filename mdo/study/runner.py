@@ -179,7 +179,8 @@ def run_study(study: Study, strategies=None, runs=None, seed=None, workers: int 
             R.write_json(rd.sub("runs", f"{task.run_id}.json"), rec)
         msg = (f"run {task.run_id}: " + (f"failed ({rec['error']})" if rec["status"] != "ok" else
                f"{sum(bool(s.get('certified')) for s in rec['solutions'])}/{len(rec['solutions'])} certified, "
-               f"best {_fmt(rec.get('objective'))}, {rec.get('evals', 0)} evaluations, {rec.get('wall_s', 0):.1f} s"))
+               f"best {_fmt(study.objective.reported(rec.get('objective')))}, {rec.get('evals', 0)} evaluations, "
+               f"{rec.get('wall_s', 0):.1f} s"))
         if bar is not None:
             bar.update(1)
             bar.write(msg)
@@ -252,7 +253,8 @@ def write_summary(study: Study, rd: "R.ResultsDir", run_ids: list[str] | None = 
                 best = dict(sol, run=r["run"], strategy=r["strategy"])
     summary = {"study": {"name": study.name, "file": study.file, "digest": study.digest,
                          "description": study.description, "objective": study.objective.label,
-                         "objective_units": study.objective.units},
+                         "objective_units": study.objective.units,
+                         "objective_reported_sign": study.objective.report_sign},
                "versions": versions(), "strategies": per, "best": best,
                "complete": all(i in saved for i in ids), "interrupted": interrupted, "runs": runs}
     R.write_json(rd.sub("summary.json"), summary)
@@ -290,6 +292,7 @@ def table_md(summary: dict) -> str:
     """The paper's Table II layout: per run, min/mean/max of the refined objectives of its certified
     solutions, and its model evaluations; then one line per strategy."""
     lab, units = summary["study"]["objective"], summary["study"].get("objective_units") or ""
+    sign = summary["study"].get("objective_reported_sign", 1.0)  # the table reports sign * J (see Objective)
     lines = [f"# {summary['study']['name']}: {lab}", ""]
     for s, st in summary["strategies"].items():
         lines += [f"## {s}", "", f"| run | seed | certified | {lab} min ({units}) | mean | max | evaluations (x1e5) "
@@ -297,7 +300,7 @@ def table_md(summary: dict) -> str:
         for r in summary["runs"]:
             if r["strategy"] != s:
                 continue
-            objs = [x["objective_refined"] for x in r["solutions"] if x.get("certified")]
+            objs = [sign * x["objective_refined"] for x in r["solutions"] if x.get("certified")]
             mn, me, mx = (f"{np.min(objs):.7g}", f"{np.mean(objs):.7g}", f"{np.max(objs):.7g}") if objs else \
                 ("-", "-", "-")
             cert = f"{len(objs)}/{len(r['solutions'])}" if r["status"] == "ok" else f"failed: {r['error']}"
@@ -307,13 +310,13 @@ def table_md(summary: dict) -> str:
                  for r in summary["runs"] if r["strategy"] == s for x in r["solutions"] if not x.get("certified")]
         if notes:
             lines += ["", "Not certified:"] + notes
-        best = st["best_objective"]
+        best = None if st["best_objective"] is None else sign * st["best_objective"]
         lines += ["", f"{st['certified_runs']}/{st['runs']} runs certified" + (f" of {st['planned']} planned"
                   if st["planned"] != st["runs"] else "") + (f"; best {best:.1f} {units}" if best is not None else "")
                   + (f"; {st['within_0.5%_of_strategy_best']} within 0.5 % of it" if best is not None else "")
                   + f"; {st['evaluations']} evaluations, {st['wall_s']:.0f} s of run time", ""]
     b = summary.get("best")
     if b:
-        lines.append(f"Best certified solution: {b['objective_refined']:.1f} {units} ({b['strategy']} run {b['run']}, "
-                     f"{b['label']})")
+        lines.append(f"Best certified solution: {sign * b['objective_refined']:.1f} {units} ({b['strategy']} run "
+                     f"{b['run']}, {b['label']})")
     return "\n".join(lines) + "\n"

@@ -152,6 +152,12 @@ class Objective:
     # J += sum(weight * vehicle output): a payload objective is -(final mass - dry mass(design))
     vehicle_terms: dict[str, float] = field(default_factory=dict)
     payload_lower: float | None = None  # a payload objective's lower bound on the payload (a constraint)
+    # the sign turning J into what tables and figures report under `label`: -1 for a maximised quantity (the
+    # payload, J = -payload), so that 7.8 t of payload reads 7817.5 kg, not -7817.5 kg
+    report_sign: float = 1.0
+
+    def reported(self, j):
+        return None if j is None else self.report_sign * j
 
 
 @dataclass
