@@ -362,3 +362,12 @@ def test_tables_report_the_payload_not_its_negative():
     assert "-7817.5" not in text and "-686.7" not in text
     study = load(CODESIGN)
     assert study.objective.label == "payload" and study.objective.reported(-7817.5) == 7817.5
+
+
+def test_within_half_a_percent_of_the_best_holds_for_negative_objectives():
+    from mdo.study.runner import within_half_percent
+
+    assert within_half_percent(196264.4, 196251.9) and not within_half_percent(197300.0, 196251.9)
+    # J = -payload: 7800 kg is within 0.5 % of 7817.5 kg, 7700 kg is not; the best is within of itself
+    assert within_half_percent(-7800.0, -7817.5) and not within_half_percent(-7700.0, -7817.5)
+    assert within_half_percent(-7817.5, -7817.5)

@@ -225,6 +225,12 @@ def versions() -> dict:
             "scipy": scipy.__version__, "openmdao": openmdao.__version__, "fmpy": fmpy.__version__}
 
 
+def within_half_percent(value: float, best: float) -> bool:
+    """The paper's "comparable to the best" test: value no more than 0.5 % of |best| above it (J may be
+    negative, a payload objective's is)."""
+    return value - best <= 0.005 * abs(best)
+
+
 def write_summary(study: Study, rd: "R.ResultsDir", run_ids: list[str] | None = None,
                   interrupted: bool = False) -> dict:
     """summary.json, runs.csv and table.md from the saved runs (the planned ones, in plan order)."""
@@ -245,7 +251,7 @@ def write_summary(study: Study, rd: "R.ResultsDir", run_ids: list[str] | None = 
                   "wall_s": sum(float(r.get("wall_s") or 0) for r in rs)}
         if objs:
             best = min(objs)
-            per[s]["within_0.5%_of_strategy_best"] = sum(o <= best * 1.005 for o in objs)
+            per[s]["within_0.5%_of_strategy_best"] = sum(within_half_percent(o, best) for o in objs)
     best = None
     for r in runs:
         for sol in r["solutions"]:
