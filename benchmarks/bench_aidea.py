@@ -44,7 +44,10 @@ from typing import Callable
 
 import numpy as np
 
-import workdir  # noqa: F401  (OpenMDAO's output folders out of the working tree)
+from mdo.workdir import use_temporary_workdir
+
+use_temporary_workdir()  # OpenMDAO's <problem>_out folders out of the working tree
+
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 

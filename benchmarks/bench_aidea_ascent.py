@@ -21,7 +21,10 @@ import warnings
 
 import numpy as np
 
-import workdir  # noqa: F401  (OpenMDAO's output folders out of the working tree)
+from mdo.workdir import use_temporary_workdir
+
+use_temporary_workdir()  # OpenMDAO's <problem>_out folders out of the working tree
+
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 

@@ -18,8 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-import workdir  # noqa: F401  (OpenMDAO's output folders out of the working tree)
 import openmdao.api as om
+
+from mdo.workdir import use_temporary_workdir
+
+use_temporary_workdir()  # OpenMDAO's <problem>_out folders out of the working tree
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 

@@ -29,8 +29,11 @@ import time
 
 import numpy as np
 
-import workdir  # noqa: F401  (OpenMDAO's output folders out of the working tree)
 import openmdao.api as om
+
+from mdo.workdir import use_temporary_workdir
+
+use_temporary_workdir()  # OpenMDAO's <problem>_out folders out of the working tree
 
 from disciplines.ode import PAPER_CONTROLS, PAPER_INITIAL_STATE, SpaceplaneODE
 from mdo.fmu import FMUComponent

@@ -25,7 +25,10 @@ import warnings
 
 import numpy as np
 
-import workdir  # noqa: F401  (OpenMDAO's output folders out of the working tree)
+from mdo.workdir import use_temporary_workdir
+
+use_temporary_workdir()  # OpenMDAO's <problem>_out folders out of the working tree
+
 
 
 def _single_shooting_rate(steps, method, n, repeats, rounds=3, jit=True):

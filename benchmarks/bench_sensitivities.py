@@ -23,7 +23,10 @@ import time
 
 import numpy as np
 
-import workdir  # noqa: F401  (OpenMDAO's output folders out of the working tree)
+from mdo.workdir import use_temporary_workdir
+
+use_temporary_workdir()  # OpenMDAO's <problem>_out folders out of the working tree
+
 
 from disciplines import ascent
 from mdo.study import build as B
