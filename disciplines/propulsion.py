@@ -287,9 +287,13 @@ class _InDomain:
     def of(cls, inputs):
         """None if every node is inside the domain already."""
         mach = np.real(np.asarray(inputs["mach"]))
-        rev = mach < 0.0  # False for NaN: a NaN goes on to the FMU and comes back NaN
         tau = inputs["throttle"]
         t = np.real(np.asarray(tau))
+        # every stage of a propagation comes here: three reductions decide the usual case (a NaN makes a
+        # comparison false and takes the full test below)
+        if mach.min() >= 0.0 and -THROTTLE_MARGIN <= t.min() and t.max() <= 1.0 + THROTTLE_MARGIN:
+            return None
+        rev = mach < 0.0  # False for NaN: a NaN goes on to the FMU and comes back NaN
         out = (t < -THROTTLE_MARGIN) | (t > 1.0 + THROTTLE_MARGIN)
         if not rev.any() and not out.any():
             return None
