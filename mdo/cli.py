@@ -56,12 +56,7 @@ def _add_study_commands(sub: argparse._SubParsersAction) -> None:
                    help="which first-guess strategy to run (default: every one the study has)")
     r.add_argument("--runs", type=_positive, help="runs of aidea / random (default: the study's)")
     r.add_argument("--seed", type=_non_negative, help="base seed of aidea / random runs (default: the study's)")
-    r.add_argument("--workers", type=_positive, default=1, help="local processes running runs side by side")
-    r.add_argument("--executor", default="local", choices=("local", "mpi"),
-                   help="local processes, or the ranks of an MPI job (mpiexec -n N python -m mpi4py.futures "
-                        "-m mdo.cli run STUDY --executor mpi)")
-    r.add_argument("--out", help="results directory (default: the study's outputs.dir)")
-    r.add_argument("--resume", action="store_true", help="keep the finished runs of --out and run the rest")
+    _add_execution_args(r, "run", "runs")
     r.set_defaults(func=_run)
     c = sub.add_parser("check", help="validate a study and print it resolved (units converted)")
     c.add_argument("study")
@@ -80,13 +75,18 @@ def _add_study_commands(sub: argparse._SubParsersAction) -> None:
     tr = sub.add_parser("trade", help="run a trade study: the study re-optimised at every point of its trade "
                                       "section")
     tr.add_argument("study", help="the study's YAML file (with a trade: section)")
-    tr.add_argument("--workers", type=_positive, default=1, help="local processes solving points side by side")
-    tr.add_argument("--executor", default="local", choices=("local", "mpi"),
-                    help="local processes, or the ranks of an MPI job: mpiexec -n N python -m mpi4py.futures "
-                         "-m mdo.cli trade STUDY --executor mpi")
-    tr.add_argument("--out", help="results directory (default: the study's outputs.dir)")
-    tr.add_argument("--resume", action="store_true", help="keep the finished points of --out and solve the rest")
+    _add_execution_args(tr, "trade", "points")
     tr.set_defaults(func=_trade)
+
+
+def _add_execution_args(p: argparse.ArgumentParser, command: str, items: str) -> None:
+    """--workers, --executor, --out and --resume, shared by `mdo run` (runs) and `mdo trade` (points)."""
+    p.add_argument("--workers", type=_positive, default=1, help=f"local processes working on {items} side by side")
+    p.add_argument("--executor", default="local", choices=("local", "mpi"),
+                   help="local processes, or the ranks of an MPI job (mpiexec -n N python -m mpi4py.futures "
+                        f"-m mdo.cli {command} STUDY --executor mpi)")
+    p.add_argument("--out", help="results directory (default: the study's outputs.dir)")
+    p.add_argument("--resume", action="store_true", help=f"keep the finished {items} of --out and do the rest")
 
 
 def _positive(text: str) -> int:
