@@ -211,3 +211,26 @@ def _run_mpi(fn, tasks, workers, done) -> None:
 
 class WorkerDied(RuntimeError):
     """The process running a task ended without a result (a crash inside compiled code, a kill)."""
+
+
+class Progress:
+    """One line per finished task: through a tqdm bar on a terminal (`show`), else to `log` at INFO."""
+
+    def __init__(self, total: int, unit: str, desc: str, show: bool, log):
+        self.log = log
+        self.bar = None
+        if show and total:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, unit=unit, desc=desc)
+
+    def done(self, msg: str) -> None:
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.write(msg)
+        else:
+            self.log.info(msg)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()

@@ -166,11 +166,9 @@ def run_study(study: Study, strategies=None, runs=None, seed=None, workers: int 
     todo = [t for t in tasks if t.run_id not in done]
     if done:
         _log.info("resuming: %d of %d runs finished already", len(tasks) - len(todo), len(tasks))
-    bar = None
-    if tty and todo:
-        from tqdm import tqdm
+    from mdo.parallel import Progress, run_tasks
 
-        bar = tqdm(total=len(todo), unit="run", desc=f"{study.name}")
+    bar = Progress(len(todo), "run", study.name, tty, _log)
 
     def finished(task, rec):
         if isinstance(rec, BaseException):
@@ -181,13 +179,7 @@ def run_study(study: Study, strategies=None, runs=None, seed=None, workers: int 
                f"{sum(bool(s.get('certified')) for s in rec['solutions'])}/{len(rec['solutions'])} certified, "
                f"best {_fmt(study.objective.reported(rec.get('objective')))}, {rec.get('evals', 0)} evaluations, "
                f"{rec.get('wall_s', 0):.1f} s"))
-        if bar is not None:
-            bar.update(1)
-            bar.write(msg)
-        else:
-            _log.info(msg)
-
-    from mdo.parallel import run_tasks
+        bar.done(msg)
 
     old = signal.signal(signal.SIGTERM, _on_sigterm)
     interrupted = False
@@ -204,8 +196,7 @@ def run_study(study: Study, strategies=None, runs=None, seed=None, workers: int 
         signal.signal(signal.SIGTERM, old)
         if workdir is None:
             del os.environ["OPENMDAO_WORKDIR"]
-        if bar is not None:
-            bar.close()
+        bar.close()
     return write_summary(study, rd, [t.run_id for t in tasks], interrupted=interrupted)
 
 

@@ -282,7 +282,7 @@ def run_trade(study: Study, workers: int = 1, executor: str = "local", out: str 
               resume: bool = False, progress: bool | None = None) -> dict:
     """Run (or resume) the trade study; returns the trade summary. Ctrl-C or SIGTERM stops after saving the
     finished points (the outputs then cover those; --resume completes them)."""
-    from mdo.parallel import EXECUTORS, run_tasks
+    from mdo.parallel import EXECUTORS, Progress, run_tasks
 
     trade = _trade_of(study)
     if executor not in EXECUTORS:
@@ -298,11 +298,7 @@ def run_trade(study: Study, workers: int = 1, executor: str = "local", out: str 
     if records:
         _log.info("resuming: %d of %d points finished already", len(records), len(tasks))
     tty = sys.stderr.isatty() if progress is None else progress
-    bar = None
-    if tty and len(records) < len(tasks):
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(tasks) - len(records), unit="point", desc=study.name)
+    bar = Progress(len(tasks) - len(records), "point", study.name, tty, _log)
 
     def finished(task: PointTask, rec):
         if isinstance(rec, BaseException):
@@ -314,11 +310,7 @@ def run_trade(study: Study, workers: int = 1, executor: str = "local", out: str 
         msg = (f"point {task.point_id} ({shown}): " + (f"{trade.figure_of_merit.label} {rec['figure_of_merit']:.6g}"
                if rec["figure_of_merit"] is not None else f"{rec['status']} ({rec['reason']})")
                + f", {rec['evaluations']} evaluations, {rec['wall_s']:.1f} s")
-        if bar is not None:
-            bar.update(1)
-            bar.write(msg)
-        else:
-            _log.info(msg)
+        bar.done(msg)
 
     old = signal.signal(signal.SIGTERM, _on_sigterm)
     interrupted = False
@@ -332,8 +324,7 @@ def run_trade(study: Study, workers: int = 1, executor: str = "local", out: str 
         _log.warning("interrupted: the finished points are saved in %s; `--resume` continues", out)
     finally:
         signal.signal(signal.SIGTERM, old)
-        if bar is not None:
-            bar.close()
+        bar.close()
     return write_trade_outputs(study, rd, tasks, records, interrupted=interrupted)
 
 
