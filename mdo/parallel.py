@@ -14,6 +14,7 @@ returns the rows in the original order on every caller.
 """
 from __future__ import annotations
 
+import signal
 from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Protocol
 
@@ -234,3 +235,29 @@ class Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+class Interruptible:
+    """`with Interruptible(what, out, log) as run:` around a batch of tasks: SIGTERM acts as Ctrl-C, and either
+    ends the block with `run.interrupted` set and a warning that the finished `what` are saved in `out`
+    (their results are written as they finish), instead of an exception."""
+
+    def __init__(self, what: str, out: str, log):
+        self.what, self.out, self.log = what, out, log
+        self.interrupted = False
+
+    def __enter__(self):
+        self._old = signal.signal(signal.SIGTERM, _raise_interrupt)
+        return self
+
+    def __exit__(self, kind, value, tb):
+        signal.signal(signal.SIGTERM, self._old)
+        if kind is not None and issubclass(kind, KeyboardInterrupt):
+            self.interrupted = True
+            self.log.warning("interrupted: the finished %s are saved in %s; `--resume` continues", self.what, self.out)
+            return True
+        return False
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt

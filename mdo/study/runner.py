@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import logging
 import os
-import signal
 import sys
 import time
 import traceback
@@ -148,10 +147,6 @@ def _save_solution(study, res, sid, guess, r) -> None:
             _log.info("%s: no %s history (%s)", sid, kind, err)
 
 
-def _on_sigterm(signum, frame):
-    raise KeyboardInterrupt
-
-
 def run_study(study: Study, strategies=None, runs=None, seed=None, workers: int = 1, out: str | None = None,
               resume: bool = False, progress: bool | None = None, executor: str = "local") -> dict:
     """Run (or resume) the study's runs; returns the summary. Ctrl-C or SIGTERM stops after saving every
@@ -166,7 +161,7 @@ def run_study(study: Study, strategies=None, runs=None, seed=None, workers: int 
     todo = [t for t in tasks if t.run_id not in done]
     if done:
         _log.info("resuming: %d of %d runs finished already", len(tasks) - len(todo), len(tasks))
-    from mdo.parallel import Progress, run_tasks
+    from mdo.parallel import Interruptible, Progress, run_tasks
 
     bar = Progress(len(todo), "run", study.name, tty, _log)
 
@@ -181,23 +176,18 @@ def run_study(study: Study, strategies=None, runs=None, seed=None, workers: int 
                f"{rec.get('wall_s', 0):.1f} s"))
         bar.done(msg)
 
-    old = signal.signal(signal.SIGTERM, _on_sigterm)
-    interrupted = False
     # OpenMDAO's per-problem folders (coloring files) go into the results, not the caller's working directory
     workdir = os.environ.get("OPENMDAO_WORKDIR")
     if workdir is None:
         os.environ["OPENMDAO_WORKDIR"] = rd.sub("openmdao")
     try:
-        run_tasks(execute, todo, workers=workers, on_result=finished, executor=executor)
-    except KeyboardInterrupt:
-        interrupted = True
-        _log.warning("interrupted: the finished runs are saved in %s; `--resume` continues", out)
+        with Interruptible("runs", out, _log) as run:
+            run_tasks(execute, todo, workers=workers, on_result=finished, executor=executor)
     finally:
-        signal.signal(signal.SIGTERM, old)
         if workdir is None:
             del os.environ["OPENMDAO_WORKDIR"]
         bar.close()
-    return write_summary(study, rd, [t.run_id for t in tasks], interrupted=interrupted)
+    return write_summary(study, rd, [t.run_id for t in tasks], interrupted=run.interrupted)
 
 
 def _fmt(v):

@@ -30,7 +30,6 @@ from __future__ import annotations
 import logging
 import os
 import shutil
-import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -261,10 +260,6 @@ def _record(task: PointTask, trade: TradeStudy, status: str, warm_from=None, run
 
 
 # --- the trade (in the caller) ------------------------------------------------------------------------
-def _on_sigterm(signum, frame):
-    raise KeyboardInterrupt
-
-
 def finished_points(out: str, tasks: list[PointTask]) -> dict[str, dict]:
     """Records of the planned points that finished (their values as planned)."""
     done = {}
@@ -282,7 +277,7 @@ def run_trade(study: Study, workers: int = 1, executor: str = "local", out: str 
               resume: bool = False, progress: bool | None = None) -> dict:
     """Run (or resume) the trade study; returns the trade summary. Ctrl-C or SIGTERM stops after saving the
     finished points (the outputs then cover those; --resume completes them)."""
-    from mdo.parallel import EXECUTORS, Progress, run_tasks
+    from mdo.parallel import EXECUTORS, Interruptible, Progress, run_tasks
 
     trade = _trade_of(study)
     if executor not in EXECUTORS:
@@ -312,20 +307,15 @@ def run_trade(study: Study, workers: int = 1, executor: str = "local", out: str 
                + f", {rec['evaluations']} evaluations, {rec['wall_s']:.1f} s")
         bar.done(msg)
 
-    old = signal.signal(signal.SIGTERM, _on_sigterm)
-    interrupted = False
     try:
-        for w in sorted({t.wave for t in tasks}):
-            todo = [t for t in tasks if t.wave == w and t.point_id not in records]
-            if todo:
-                run_tasks(execute_point, todo, workers=workers, on_result=finished, executor=executor)
-    except KeyboardInterrupt:
-        interrupted = True
-        _log.warning("interrupted: the finished points are saved in %s; `--resume` continues", out)
+        with Interruptible("points", out, _log) as run:
+            for w in sorted({t.wave for t in tasks}):
+                todo = [t for t in tasks if t.wave == w and t.point_id not in records]
+                if todo:
+                    run_tasks(execute_point, todo, workers=workers, on_result=finished, executor=executor)
     finally:
-        signal.signal(signal.SIGTERM, old)
         bar.close()
-    return write_trade_outputs(study, rd, tasks, records, interrupted=interrupted)
+    return write_trade_outputs(study, rd, tasks, records, interrupted=run.interrupted)
 
 
 # --- outputs ------------------------------------------------------------------------------------------
