@@ -245,19 +245,22 @@ class Interruptible:
     def __init__(self, what: str, out: str, log):
         self.what, self.out, self.log = what, out, log
         self.interrupted = False
+        self._signalled = False
+
+    def _on_sigterm(self, signum, frame):
+        # remembered as well as raised: a KeyboardInterrupt raised inside a finalizer (an FMU instance
+        # released by the garbage collector) is ignored by Python, and the signal would be lost
+        self._signalled = True
+        raise KeyboardInterrupt
 
     def __enter__(self):
-        self._old = signal.signal(signal.SIGTERM, _raise_interrupt)
+        self._old = signal.signal(signal.SIGTERM, self._on_sigterm)
         return self
 
     def __exit__(self, kind, value, tb):
         signal.signal(signal.SIGTERM, self._old)
-        if kind is not None and issubclass(kind, KeyboardInterrupt):
+        stopped = kind is not None and issubclass(kind, KeyboardInterrupt)
+        if stopped or (kind is None and self._signalled):
             self.interrupted = True
             self.log.warning("interrupted: the finished %s are saved in %s; `--resume` continues", self.what, self.out)
-            return True
-        return False
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
+        return stopped
