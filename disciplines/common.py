@@ -1,5 +1,5 @@
 """What the discipline components share: the `num_nodes` base class, the one-node float path
-helpers, and presets of model parameters. No physics lives here."""
+helpers, the soft floor of the models' domains, and presets of model parameters. No physics lives here."""
 from __future__ import annotations
 
 import numpy as np
@@ -37,6 +37,29 @@ def node_arrays(*values):
     """Shape-(1,) float64 arrays of the given floats (one allocation, then views)."""
     block = np.array(values, dtype=float)
     return [block[i:i + 1] for i in range(len(values))]
+
+
+def real_part(x):
+    """x's real part if it is complex (a complex step), else x itself."""
+    return x.real if np.iscomplexobj(x) else x
+
+
+def soft_floor(x, x0, width):
+    """Identity above x0; below it x0 - width*tanh((x0 - x)/width), bounded by x0 - width.
+
+    C2 at x0 (tanh'' = 0 there) and analytic, so it can carry a complex step: the models map inputs far
+    outside their domain (an altitude far below ground, a radius near zero) through it so that they stay
+    finite. Returns the mapped value and its derivative.
+    """
+    below = real_part(x) < x0
+    if not np.any(below):
+        return x, np.ones_like(x)
+    u = (x0 - x) / width
+    u = np.where(real_part(u) > 40.0, 40.0, u)        # tanh is 1 to double precision beyond 40
+    th = np.tanh(u)
+    y = np.where(below, x0 - width * th, x)
+    dy = np.where(below, 1.0 - th * th, 1.0)
+    return y, dy
 
 
 def declare_preset_options(options, presets: dict, default: str, what: str) -> None:

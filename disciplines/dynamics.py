@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from disciplines.common import FLOAT_ERRORS, NodeComponent, node_arrays, one_real_node
-from disciplines.environment import OMEGA_EARTH
+from disciplines.constants import OMEGA_EARTH
 from mdo.jit import PointKernel, jitable
 
 _STATE_UNITS = {"r": "m", "lon": "rad", "lat": "rad", "v": "m/s", "gamma": "rad", "chi": "rad", "m": "kg"}

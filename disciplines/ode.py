@@ -30,7 +30,10 @@ import openmdao.api as om
 
 from disciplines.aerodynamics import Aerodynamics, FlowConditions
 from disciplines.dynamics import EquationsOfMotion
-from disciplines.environment import WGS84_A, Altitude, Atmosphere, Gravity
+from disciplines.geodesy import Altitude
+from disciplines.gravity import Gravity
+from disciplines.atmosphere import Atmosphere
+from disciplines.constants import WGS84_A
 from disciplines.propulsion import DEPLETION_WIDTH, AirbreathingEngine, PropellantDepletion, Rocket
 from mdo.errors import InputError
 

@@ -9,7 +9,7 @@
     f_cap = x / (1 + x^n)^(1/n),  x = rho V / (rho V)_ref,  V = M a
     mdot = tau mdot_max,  T = mdot g0 Isp
 
-with rho and a from the *exact* US76 layers (environment.us76). It is evaluated by the engine
+with rho and a from the *exact* US76 layers (disciplines.us76). It is evaluated by the engine
 FMU (C99, fmus/engine_surrogate), which reproduces that numpy formula to round-off; the numpy
 form is the test oracle in tests/engine_oracle.py.
 
@@ -21,7 +21,7 @@ Out-of-range inputs (documented; nothing raises at run time for state or control
 - AirbreathingEngine: finite and smooth for every finite h, M, tau. f_cap uses |x|^n written as
   (x^2)^(n/2), so a negative Mach (negative x) gives a negative, smooth f_cap and thrust instead
   of NaN; tau outside [0, 1] just extends the linear laws. The atmosphere is finite for every
-  finite altitude (environment.us76).
+  finite altitude (disciplines.us76).
 
 Propellant depletion (both engines): a vehicle cannot keep burning once its propellant is gone.
 Thrust and propellant flow are multiplied by a factor f(m) of the vehicle mass m that is 1 down
@@ -58,7 +58,7 @@ import openmdao.api as om
 from openmdao.vectors.vector import Vector
 
 from disciplines.common import NodeComponent, declare_preset_options, node_arrays, one_real_node, preset_parameters
-from disciplines.environment import G0
+from disciplines.constants import G0
 from mdo.errors import InputError
 from mdo.fmu import FMUComponent
 from mdo.fmu.build import engine_fmu_path

@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 import openmdao.api as om
 
-from disciplines.environment import G0
+from disciplines.constants import G0
 from mdo.errors import InputError
 
 K_STRUCTURE = 88.0     # kg/m^2 of S_ref

@@ -2,7 +2,7 @@
 
 This is the numpy implementation that `disciplines.propulsion.AirbreathingEngine` had
 before it became the FMU: the FMU tests compare the C code against it. Its physics stays
-independent of the C code (numpy, with the exact US76 atmosphere of `disciplines.environment`,
+independent of the C code (numpy, with the exact US76 atmosphere of `disciplines.us76`,
 a separate implementation from the C one inside the FMU); only the options and the parameter
 checks are the discipline's own (`declare_airbreathing_options`, `airbreathing_parameters`).
 """
@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from disciplines.common import NodeComponent
-from disciplines.environment import G0, us76_with_derivatives
+from disciplines.constants import G0
+from disciplines.us76 import us76_with_derivatives
 from disciplines.propulsion import AB_SABRE, airbreathing_parameters, declare_airbreathing_options
 
 
@@ -55,7 +56,7 @@ def airbreathing_performance(rho, a, mach, throttle, params: dict | None = None,
 
 
 def _exact_atmosphere(h):
-    """rho, a, d rho/dh and d a/dh of the exact US76 layers (with the environment's extensions)."""
+    """rho, a, d rho/dh and d a/dh of the exact US76 layers (with the model's extensions)."""
     (_, _, rho, a), (_, _, drho, da) = us76_with_derivatives(h)
     return rho, a, drho, da
 

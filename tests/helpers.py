@@ -31,7 +31,7 @@ def run_ode(ode_class, opts: dict, nn: int, inputs: dict) -> om.Problem:
 
 def spaceplane_inputs(nn: int, rng: np.random.Generator, mode: str) -> dict:
     """Random SpaceplaneODE inputs across the ascent corridor (and the rocket parameters)."""
-    from disciplines.environment import WGS84_A
+    from disciplines.constants import WGS84_A
     inputs = {"r": WGS84_A + rng.uniform(4e3, 110e3, nn), "lon": rng.uniform(-0.5, 0.5, nn),
               "lat": rng.uniform(-0.2, 0.2, nn), "v": rng.uniform(300, 7500, nn),
               "gamma": rng.uniform(-0.3, 0.5, nn), "chi": rng.uniform(1.0, 2.0, nn),

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from disciplines import ascent as A
-from disciplines.environment import WGS84_A
+from disciplines.constants import WGS84_A
 from mdo.transcription.guess import set_guess, single_to_multiple
 from mdo.transcription.heuristic import heuristic_guess
 

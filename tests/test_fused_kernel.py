@@ -54,7 +54,8 @@ def test_fused_kernel_equalsrun_ode(mode, runs, nn):
 def test_fused_kernel_out_of_table_and_non_finite_nodes(mode):
     """Above the spline grid (the exact tail), below it (the saturating continuation), both inside the
     compiled loop, and a NaN lane: the same answers as run_model."""
-    from disciplines.environment import SMOOTH_Z_MAX, SMOOTH_Z_MIN, WGS84_A
+    from disciplines.atmosphere import SMOOTH_Z_MAX, SMOOTH_Z_MIN
+    from disciplines.constants import WGS84_A
     from disciplines.ode import SpaceplaneODE
     nn = 6
     inputs = spaceplane_inputs(nn, np.random.default_rng(7), mode)
@@ -87,7 +88,9 @@ def test_fused_kernel_keeps_nodes_far_outside_the_domain_in_the_compiled_loop(mo
     stage of a diving candidate reaches: the compiled loop's own point forms, never the generic kernel,
     and the same answers as run_model."""
     import mdo.propagation.fast_ode as F
-    from disciplines.environment import SMOOTH_Z_MIN, WGS84_A, _R_FLOOR
+    from disciplines.atmosphere import SMOOTH_Z_MIN
+    from disciplines.constants import WGS84_A
+    from disciplines.gravity import _R_FLOOR
     from disciplines.ode import SpaceplaneODE
 
     calls = []

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from disciplines import environment as env
+from disciplines import atmosphere as atm, constants as C, geodesy as geo, gravity as grav, us76 as us76_exact
 from disciplines.aerodynamics import AERO_SET_A, AERO_SET_B, Aerodynamics, FlowConditions, aero_coefficients
 from disciplines.dynamics import EquationsOfMotion
 from disciplines.propulsion import Rocket
@@ -35,19 +35,19 @@ SEED = 20261213
 
 HALF_PI = 0.5 * np.pi
 H_REGIONS = {                                  # the common region first (the NaN test starts there)
-    "layers": (env.Z_LOW, env.Z_TOP_LAYERS),
+    "layers": (us76_exact.Z_LOW, us76_exact.Z_TOP_LAYERS),
     "far below -5 km": (-2.0e7, -1.0e6),
-    "below -5 km": (-2.0e5, env.Z_LOW),
-    "86-125 km fit": (env.Z_TOP_LAYERS, env.Z_TOP_FIT),
-    "tail inside the grid": (env.Z_TOP_FIT, env.SMOOTH_Z_MAX - env.SMOOTH_DZ),
-    "last grid interval": (env.SMOOTH_Z_MAX - env.SMOOTH_DZ, env.SMOOTH_Z_MAX),
-    "above the grid": (env.SMOOTH_Z_MAX, 3.0e6),
+    "below -5 km": (-2.0e5, us76_exact.Z_LOW),
+    "86-125 km fit": (us76_exact.Z_TOP_LAYERS, us76_exact.Z_TOP_FIT),
+    "tail inside the grid": (us76_exact.Z_TOP_FIT, atm.SMOOTH_Z_MAX - atm.SMOOTH_DZ),
+    "last grid interval": (atm.SMOOTH_Z_MAX - atm.SMOOTH_DZ, atm.SMOOTH_Z_MAX),
+    "above the grid": (atm.SMOOTH_Z_MAX, 3.0e6),
 }
 R_REGIONS = {
-    "near Earth": (env.WGS84_A - 3.0e4, env.WGS84_A + 1.0e6),
-    "far out": (env.WGS84_A + 1.0e6, 1.0e8),
-    "above the floor": (env._R_FLOOR, 2.0 * env._R_FLOOR),
-    "inside the soft floor": (-1.0e7, env._R_FLOOR),
+    "near Earth": (C.WGS84_A - 3.0e4, C.WGS84_A + 1.0e6),
+    "far out": (C.WGS84_A + 1.0e6, 1.0e8),
+    "above the floor": (grav._R_FLOOR, 2.0 * grav._R_FLOOR),
+    "inside the soft floor": (-1.0e7, grav._R_FLOOR),
 }
 
 
@@ -99,7 +99,7 @@ def rocket_states(rng, n, region):
 
 
 def eom_states(rng, n, region):
-    return {"r": rng.uniform(env.WGS84_A - 1e4, env.WGS84_A + 5e5, n), "lon": rng.uniform(-np.pi, np.pi, n),
+    return {"r": rng.uniform(C.WGS84_A - 1e4, C.WGS84_A + 5e5, n), "lon": rng.uniform(-np.pi, np.pi, n),
             "lat": rng.uniform(-1.4, 1.4, n), "v": rng.uniform(50.0, 8000.0, n) * rng.choice([-1.0, 1.0], n),
             "gamma": rng.uniform(-1.4, 1.4, n), "chi": rng.uniform(-4.0, 4.0, n),
             "m": rng.uniform(5e4, 3e5, n), "alpha": rng.uniform(-1.0, 1.0, n), "bank": rng.uniform(-1.5, 1.5, n),
@@ -111,7 +111,7 @@ def eom_states(rng, n, region):
 # Each returns {output: (value, scale)}: the general form's value and the size of its terms.
 
 def atmosphere_general(smooth):
-    general = env.us76_smooth_with_derivatives if smooth else env.us76_with_derivatives
+    general = atm.us76_smooth_with_derivatives if smooth else us76_exact.us76_with_derivatives
 
     def values(x):
         vals, _ = general(x["h"])
@@ -121,15 +121,15 @@ def atmosphere_general(smooth):
 
 def gravity_general(x):
     r, lat = x["r"], x["lat"]
-    g_r, g_phi = env.gravity_with_derivatives(r, lat)[:2]
-    r_eff, _, mu_r2, k = env._zonal_terms(r)
-    (_, _, _), d, _ = env._legendre(np.sin(lat))
+    g_r, g_phi = grav.gravity_with_derivatives(r, lat)[:2]
+    r_eff, _, mu_r2, k = grav._zonal_terms(r)
+    (_, _, _), d, _ = grav._legendre(np.sin(lat))
     phi_scale = mu_r2 * np.abs(np.cos(lat)) * sum(np.abs(kn * dn) for kn, dn in zip(k, d))
     return {"g_r": (g_r, np.abs(g_r)), "g_phi": (g_phi, phi_scale)}
 
 
 def altitude_general(x):
-    radius = env.ellipsoid_radius(x["lat"])[0]
+    radius = geo.ellipsoid_radius(x["lat"])[0]
     return {"h": (x["r"] - radius, np.maximum(np.abs(x["r"]), radius))}
 
 
@@ -158,11 +158,11 @@ def rocket_general(x):
     """Eq. (7): T = tau (F_vac - p A_e), mdot = tau F_vac / (g0 Isp)."""
     tau, p, f_vac, isp, a_e = x["throttle"], x["p"], x["F_vac"], x["Isp"], x["A_e"]
     thrust = tau * (f_vac - p * a_e)
-    mdot = tau * f_vac / (env.G0 * isp)
+    mdot = tau * f_vac / (C.G0 * isp)
     return {"thrust": (thrust, np.abs(tau) * (f_vac + p * a_e)), "mdot": (mdot, np.abs(mdot))}
 
 
-def eom_general(omega=env.OMEGA_EARTH):
+def eom_general(omega=C.OMEGA_EARTH):
     """The rates term by term, as written in the notes of disciplines/dynamics.py."""
     def values(x):
         r, lat, v, g, c = x["r"], x["lat"], x["v"], x["gamma"], x["chi"]
@@ -184,12 +184,12 @@ def eom_general(omega=env.OMEGA_EARTH):
 
 
 CASES = {
-    "atmosphere smooth": (lambda nn: env.Atmosphere(nn, smooth=True), atmosphere_states, H_REGIONS,
+    "atmosphere smooth": (lambda nn: atm.Atmosphere(nn, smooth=True), atmosphere_states, H_REGIONS,
                           atmosphere_general(True)),
-    "atmosphere exact": (lambda nn: env.Atmosphere(nn, smooth=False), atmosphere_states, H_REGIONS,
+    "atmosphere exact": (lambda nn: atm.Atmosphere(nn, smooth=False), atmosphere_states, H_REGIONS,
                          atmosphere_general(False)),
-    "gravity": (env.Gravity, radius_states, R_REGIONS, gravity_general),
-    "altitude": (env.Altitude, radius_states, R_REGIONS, altitude_general),
+    "gravity": (grav.Gravity, radius_states, R_REGIONS, gravity_general),
+    "altitude": (geo.Altitude, radius_states, R_REGIONS, altitude_general),
     "flow conditions": (FlowConditions, flow_states, {"any": None}, flow_general),
     "aerodynamics B (n = 2)": (lambda nn: Aerodynamics(nn, preset="B"), aero_states, MACH_REGIONS,
                                aero_general(AERO_SET_B)),
@@ -281,38 +281,38 @@ def test_nan_input_stays_at_its_node(case, nn):
 
 # ------------------------------------------------------------------------- paths really taken
 
-def _count_calls(monkeypatch, name):
+def _count_calls(monkeypatch, module, name):
     calls = []
-    original = getattr(env, name)
+    original = getattr(module, name)
 
     def counted(*args, **kwargs):
         calls.append(1)
         return original(*args, **kwargs)
-    monkeypatch.setattr(env, name, counted)
+    monkeypatch.setattr(module, name, counted)
     return calls
 
 
-@pytest.mark.parametrize("smooth,split", [(True, "_smooth_values_split"), (False, "_split_values")])
+@pytest.mark.parametrize("smooth,split", [(True, (atm, "_smooth_values_split")), (False, (us76_exact, "_split_values"))])
 def test_atmosphere_batches_take_the_fast_and_the_split_paths(monkeypatch, smooth, split):
     """The samples above reach each path: common-region batches skip the split, mixed ones use it,
     one node inside the grid takes the float path."""
-    split_calls = _count_calls(monkeypatch, split)
-    one_calls = _count_calls(monkeypatch, "_smooth_values_one")
+    split_calls = _count_calls(monkeypatch, *split)
+    one_calls = _count_calls(monkeypatch, atm, "_smooth_values_one")
     rng = np.random.default_rng(SEED + 2)
-    prob = run_component(env.Atmosphere(20, smooth=smooth), {"h": atmosphere_states(rng, 20, "layers")["h"]},
+    prob = run_component(atm.Atmosphere(20, smooth=smooth), {"h": atmosphere_states(rng, 20, "layers")["h"]},
                          complex_step=False)
     assert split_calls == []
     _compute(prob, ["T"], {"h": atmosphere_states(rng, 20, "mixed")["h"]})
     assert split_calls
     if smooth:
-        run_component(env.Atmosphere(1, smooth=True), {"h": np.array([3.0e4])}, complex_step=False)
+        run_component(atm.Atmosphere(1, smooth=True), {"h": np.array([3.0e4])}, complex_step=False)
         assert one_calls
 
 
 def test_gravity_batches_take_the_fast_and_the_general_paths(monkeypatch):
-    general_calls = _count_calls(monkeypatch, "_gravity_legendre_form")
+    general_calls = _count_calls(monkeypatch, grav, "gravity_with_derivatives")
     rng = np.random.default_rng(SEED + 3)
-    prob = run_component(env.Gravity(20), radius_states(rng, 20, "near Earth"), complex_step=False)
+    prob = run_component(grav.Gravity(20), radius_states(rng, 20, "near Earth"), complex_step=False)
     assert general_calls == []
     _compute(prob, ["g_r"], radius_states(rng, 20, "inside the soft floor"))
     assert general_calls

@@ -5,7 +5,7 @@ import numpy as np
 import openmdao.api as om
 import pytest
 
-from disciplines.environment import us76
+from disciplines.us76 import us76
 from disciplines.propulsion import (DEPLETION_WIDTH, THROTTLE_MARGIN, AirbreathingEngine, PropellantDepletion,
                                    Rocket, depletion_factor)
 from helpers import partials_error, run_component
