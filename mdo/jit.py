@@ -3,7 +3,7 @@
 A discipline component may describe its outputs as one *point function* of one node's input
 values (``PointKernel``). The component's own ``compute`` calls that same function on numpy
 arrays (ufuncs broadcast over the nodes) and, on the one-node path, on floats with ``math``; the
-fast ODE evaluator (``mdo.propagation.kernels``) calls it from one compiled loop over the nodes for
+fast ODE evaluator (``mdo.propagation.rhs_kernels``) calls it from one compiled loop over the nodes for
 a whole run of such components. One description of the physics, three arithmetics.
 
 Why numba: at the batch sizes of a single-shooting search (tens of nodes) a numpy ODE evaluation

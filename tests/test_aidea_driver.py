@@ -10,7 +10,7 @@ import pytest
 from openmdao.core.analysis_error import AnalysisError
 
 from mdo.errors import InputError
-from mdo.optimize import AIDEADriver, BatchEvaluator
+from mdo.optimize import AIDEADriver, SupportsDesignBatch
 
 PARABOLOID = "f = (x-3)**2 + x*y + (y+4)**2 - 3"
 
@@ -107,11 +107,18 @@ def test_constrained_paraboloid_point_by_point():
     assert res.fun == pytest.approx(-27.0 / 2, abs=1e-3)
 
 
+def test_the_protocol_s_former_name_warns_and_is_the_protocol():
+    import mdo.optimize as O
+
+    with pytest.warns(DeprecationWarning, match="SupportsDesignBatch"):
+        assert O.BatchEvaluator is SupportsDesignBatch
+
+
 def test_batch_evaluator_and_point_by_point_give_identical_runs():
     a = build()
     a.run_driver()
     b = build_batch()
-    assert isinstance(b.model, BatchEvaluator)
+    assert isinstance(b.model, SupportsDesignBatch)
     b.run_driver()
     ra, rb = a.driver.aidea_result, b.driver.aidea_result
     assert np.array_equal(ra.x, rb.x) and ra.fun == rb.fun and ra.nfev == rb.nfev

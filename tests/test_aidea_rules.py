@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from mdo.optimize import de
-from mdo.optimize import kernels as kern
+from mdo.optimize import parzen_adaptation as kern
 from mdo.optimize.local_search import fd_gradient, fd_points, local_search
 from mdo.optimize.sampling import bubble_box, global_restart_population, lhs, maximin_lhs
 

@@ -5,12 +5,12 @@ from mdo.optimize.options import PRESETS, AIDEAOptions
 from mdo.optimize.penalty import PenaltyLayout
 
 __all__ = ["aidea", "AIDEAResult", "Archive", "AIDEAOptions", "PRESETS", "Cluster", "mean_shift",
-           "rank_clusters", "PenaltyLayout", "AIDEADriver", "BatchEvaluator", "IpoptDriver"]
+           "rank_clusters", "PenaltyLayout", "AIDEADriver", "SupportsDesignBatch", "IpoptDriver"]
 
 
 def __getattr__(name):
     # the driver imports OpenMDAO; keep `import mdo.optimize` light for the pure algorithm
-    if name in ("AIDEADriver", "BatchEvaluator"):
+    if name in ("AIDEADriver", "SupportsDesignBatch", "BatchEvaluator"):  # BatchEvaluator: deprecated name
         from mdo.optimize import driver
 
         return getattr(driver, name)

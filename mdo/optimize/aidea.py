@@ -72,7 +72,7 @@ import numpy as np
 from scipy.spatial.distance import pdist
 
 from mdo.errors import InputError
-from mdo.optimize import de, kernels as kern
+from mdo.optimize import de, parzen_adaptation as kern
 from mdo.optimize.clustering import Cluster, mean_shift, rank_clusters
 from mdo.optimize.evaluator import Evaluator
 from mdo.optimize.local_search import local_search, method_name

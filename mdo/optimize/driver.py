@@ -23,7 +23,7 @@ differences, the result judged by the penalty (`aidea_options` key
 
 Batch evaluation: if `problem.model`, or a subsystem of it whose responses cover
 the driver's objective and constraints (a Trajectory inside a larger model), has
-`evaluate_design_batch` (see `BatchEvaluator`), a whole generation (or a whole
+`evaluate_design_batch` (see `SupportsDesignBatch`), a whole generation (or a whole
 finite-difference stencil of the local search) is one call; otherwise the model
 runs point by point.
 
@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import logging
 import sys
+import warnings
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -75,8 +76,9 @@ log = logging.getLogger(__name__)
 
 
 @runtime_checkable
-class BatchEvaluator(Protocol):
-    """What a model offers to have whole generations evaluated in one call.
+class SupportsDesignBatch(Protocol):
+    """What a model offers to have whole generations evaluated in one call (the Trajectory does, through
+    its `mdo.transcription.batch.BatchEvaluator`).
 
     `dv` maps each design-variable name as the driver knows it (the keys of
     `driver._designvars`, usually promoted names) to an array of shape (n, size),
@@ -88,6 +90,14 @@ class BatchEvaluator(Protocol):
     """
 
     def evaluate_design_batch(self, dv: dict[str, np.ndarray]) -> dict[str, np.ndarray]: ...
+
+
+def __getattr__(name):
+    if name == "BatchEvaluator":  # the protocol's name until it was told apart from the Trajectory's class
+        warnings.warn("mdo.optimize.driver.BatchEvaluator is now SupportsDesignBatch", DeprecationWarning,
+                      stacklevel=2)
+        return SupportsDesignBatch
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _unscale(v, meta):

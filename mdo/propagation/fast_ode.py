@@ -22,7 +22,7 @@ from openmdao.core.component import Component
 from openmdao.utils.units import unit_conversion
 
 from mdo.errors import InputError
-from mdo.propagation.kernels import build_fused_kernel, build_generic_kernel
+from mdo.propagation.rhs_kernels import build_fused_kernel, build_generic_kernel
 
 _log = logging.getLogger(__name__)
 
@@ -240,7 +240,7 @@ class FastODE:
         the values of that call (until the next one).
 
         With numba, runs of components that offer a point kernel are compiled
-        into one loop over the nodes each (`mdo.propagation.kernels`); fused=False,
+        into one loop over the nodes each (`mdo.propagation.rhs_kernels`); fused=False,
         or nothing to fuse, gives the generic kernel.
         """
         generic = build_generic_kernel(self, x_inputs, u_inputs, rate_outputs)
