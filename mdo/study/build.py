@@ -33,7 +33,13 @@ def build_phase(study: Study, ph: PhaseStudy, first: bool, steps: int | None = N
     for c in ph.controls:
         phase.add_control(c.name, lower=c.lower, upper=c.upper, ref=c.ref)
     d = ph.duration
-    phase.set_duration_bounds(d.lower, d.upper, ref=d.ref)
+    phase.set_segment_duration_bounds(d.lower, d.upper, ref=d.ref)
+    pd = ph.phase_duration
+    if pd is not None:
+        if pd.equals is not None:
+            phase.set_time_options(fix_duration=True, duration_val=pd.equals, duration_ref=pd.ref)
+        else:
+            phase.set_time_options(duration_bounds=(pd.lower, pd.upper), duration_ref=pd.ref)
     for p in ph.parameters:
         if p in fed:
             value, units = fed[p]
@@ -81,7 +87,7 @@ def build_trajectory(study: Study, mode: str = "multiple", steps: tuple[int, ...
     for i, (ph, st) in enumerate(zip(study.phases.values(), steps)):
         traj.add_phase(ph.name, build_phase(study, ph, i == 0, st, fed))
     for a, b in study.links:
-        traj.link_phases(a, b)
+        traj.link_phases(phases=[a, b])
     traj.set_objective(o.phase, o.name, loc=o.loc, scale=o.scale, offset=o.offset, ref=o.ref,
                        time_weight=o.time_weight, **extra)
     return traj

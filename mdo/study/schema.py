@@ -21,8 +21,8 @@ from mdo.study.design_schema import connect_feeds, phase_parameter_names, read_p
 from mdo.study.ode_meta import ODEMeta, import_ode, in_domain, ode_meta
 from mdo.study.quantities import QuantityError, parse_quantity
 from mdo.study.spec import (AIDEAStudy, CertificationStudy, Constraint, HeuristicStudy, NLPStudy,
-                            Objective, OutputsStudy, PhaseLawStudy, PhaseStudy, RandomStudy, Study,
-                            VarBounds)
+                            Objective, OutputsStudy, PhaseDuration, PhaseLawStudy, PhaseStudy, RandomStudy,
+                            Study, VarBounds)
 from mdo.study.yamlio import (REQUIRED, Context, Section, boolean, integer, load_study_yaml, number, quantity,
                               text)
 from mdo.transcription.controls import METHODS as INTERPS
@@ -120,6 +120,23 @@ def _bounds(sec: Section, name: str, units, meta, *, ref_default=1.0, defect_ref
     return VarBounds(name, units, lo, hi, ref, dref)
 
 
+def _phase_duration(sec: Section):
+    """The phase's total duration: {lower, upper, ref} or {equals, ref} (s), or None."""
+    if not sec.data:
+        sec.done()
+        return None
+    q = quantity("s", 0.0, strict_lower=True)
+    lo, hi, eq = (sec.take(k, q, None) for k in ("lower", "upper", "equals"))
+    ref = sec.take("ref", q, None)
+    sec.done()
+    if eq is not None and (lo is not None or hi is not None):
+        raise sec.error("equals", "equals or lower/upper expected, not both")
+    if eq is None and lo is None and hi is None:
+        raise sec.error(None, "lower, upper or equals expected")
+    _ordered(sec, lo, hi, "s")
+    return PhaseDuration(lo, hi, eq, ref)
+
+
 def _phase(pn: str, sec: Section, raw_params: dict):
     cls = sec.take("ode", import_ode)
     opts_sec = sec.sub("ode_options")
@@ -164,6 +181,7 @@ def _phase(pn: str, sec: Section, raw_params: dict):
     duration = _bounds(sec.sub("segment_duration", required=True), "duration", "s", None, positive=True)
     if duration.lower is None or duration.upper is None:
         raise sec.error("segment_duration", "lower and upper segment durations expected")
+    phase_duration = _phase_duration(sec.sub("duration"))
     plist = sec.take("parameters", None, None)
     if plist is None:
         plist = [p for p in raw_params if p in meta.inputs]
@@ -184,7 +202,7 @@ def _phase(pn: str, sec: Section, raw_params: dict):
                 _within(c, "equals", boundary[-1].equals, sb, f"the {loc} value required of {name!r}", pn)
     sec.done()
     ph = PhaseStudy(pn, sec.data["ode"], cls, options, nseg, nc, steps, npath, method, interp, states, controls,
-                    duration, plist, path_cons, boundary, validity)
+                    duration, plist, path_cons, boundary, validity, phase_duration)
     return ph, meta
 
 

@@ -47,6 +47,16 @@ class PhaseStudy:
     path_constraints: list[Constraint]
     boundary_constraints: list[Constraint]
     validity: list[Constraint]
+    phase_duration: "PhaseDuration | None" = None  # the phase's total duration (set_time_options)
+
+
+@dataclass
+class PhaseDuration:
+    """Bounds on (or the value of) a phase's total duration, s: the sum of its segment durations."""
+    lower: float | None = None
+    upper: float | None = None
+    equals: float | None = None
+    ref: float | None = None
 
 
 @dataclass

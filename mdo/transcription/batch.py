@@ -33,6 +33,8 @@ import logging
 
 import numpy as np
 
+from mdo.transcription.timing import phase_times
+
 _log = logging.getLogger(__name__)
 
 FAIL_PENALTY = 1.0e12
@@ -77,6 +79,8 @@ class BatchEvaluator:
             for c in spec.controls:
                 base[f"{pn}.design.controls:{c.name}"] = np.array(t.get_val(f"{pn}.design.controls:{c.name}"))
             base[f"{pn}.design.t_duration"] = np.array(t.get_val(f"{pn}.design.t_duration"))
+            if ph.time_comp and ph.is_first:
+                base[f"{pn}.design.t_initial"] = np.array(t.get_val(f"{pn}.design.t_initial"))
             for p in spec.params:
                 base[f"parameters:{p.name}"] = np.array(t.get_val(f"parameters:{p.name}"))
         return base
@@ -137,7 +141,7 @@ class BatchEvaluator:
         inp = self._inputs(dv, n)
         out = {}
         bad = np.zeros(n, dtype=bool)
-        prev_final = None
+        prev_final = prev_t_final = None
         for pn, ph in t.phases.items():
             N = ph.numerics
             spec = ph.spec
@@ -198,6 +202,12 @@ class BatchEvaluator:
             for k, pk in enumerate(N.peaks):
                 out[f"{pn}.propagate.{pk.output}"] = PK[:, k].transpose(2, 0, 1).reshape(n, -1)
             out[f"{pn}.design.t_duration"] = DT
+            if ph.time_comp:  # set_time_options: the phase's duration and final time (timing.py)
+                t_init = inp[f"{pn}.design.t_initial"] if ph.is_first else prev_t_final
+                if ph.is_first:
+                    out[f"{pn}.design.t_initial"] = t_init.reshape(n, 1)
+                out[f"{pn}.time.duration"], prev_t_final = phase_times(t_init, DT)
+                out[f"{pn}.time.t_final"] = prev_t_final
             out[f"{pn}.propagate.t_unflown"] = (1.0 - FR.T) * DT
             start = np.concatenate([np.zeros((n, 1)), np.cumsum(DT, axis=1)[:, :-1]], axis=1)
             out[f"{pn}.propagate.path:time_phase"] = (start[:, :, None] + N.path_tau[None, None, :]

@@ -15,7 +15,14 @@ from mdo.errors import InputError
 from mdo.transcription.components import ContinuityComp, PropagationComp
 from mdo.transcription.numerics import PhaseNumerics
 from mdo.transcription.spec import (BoundaryConstraint, ControlSpec, ParamSpec, PathConstraint,
-                                    PhaseSpec, StateSpec)
+                                    PhaseSpec, StateSpec, TimeOptions)
+from mdo.transcription.timing import PhaseTimeComp
+
+#: dymos set_time_options options this transcription has no counterpart for
+_DYMOS_TIME_UNSUPPORTED = ("name", "targets", "time_phase_targets", "t_initial_targets", "t_duration_targets",
+                           "t_final_targets", "input_initial", "input_duration", "initial_scaler",
+                           "initial_adder", "duration_scaler", "duration_adder", "initial_ref0",
+                           "duration_ref0", "opt_initial", "opt_duration")
 
 
 class Phase(om.Group):
@@ -59,6 +66,7 @@ class Phase(om.Group):
         self._numerics: PhaseNumerics | None = None
         self.initial_values: dict[str, float] = {}  # the Trajectory's set_initial_state, first phase
         self.validity: list[tuple[str, float | None, float | None]] = []
+        self.time_comp = False  # the Trajectory sets this before setup: a `time` subsystem (set_time_options)
 
     # -------------------------------------------------------------- user API
     def add_state(self, name, rate_source=None, lower=None, upper=None, ref=1.0, defect_ref=None,
@@ -77,7 +85,9 @@ class Phase(om.Group):
         self.spec.controls.append(ControlSpec(name, lower, upper, ref, opt, val, continuity))
         self._numerics = None
 
-    def set_duration_bounds(self, lower=None, upper=None, ref=1.0):
+    def set_segment_duration_bounds(self, lower=None, upper=None, ref=1.0):
+        """Bounds of **each segment's** duration (s), the transcription's time design variables; ref
+        scales them. The phase's total duration: set_time_options."""
         if lower is not None and lower <= 0:
             raise InputError(f"segment duration lower bound must be positive, got {lower}",
                              key="duration.lower")
@@ -87,6 +97,69 @@ class Phase(om.Group):
         if lower is not None and upper is not None and lower > upper:
             raise InputError(f"segment duration bounds inconsistent: {lower} > {upper}", key="duration")
         self.spec.duration_lower, self.spec.duration_upper, self.spec.duration_ref = lower, upper, ref
+
+    def set_duration_bounds(self, lower=None, upper=None, ref=1.0):
+        """Deprecated: set_segment_duration_bounds (it bounds each segment, not the phase)."""
+        import warnings
+        warnings.warn("Phase.set_duration_bounds is deprecated: it bounds each segment's duration; call "
+                      "Phase.set_segment_duration_bounds(lower, upper, ref) (the phase's total duration: "
+                      "Phase.set_time_options(duration_bounds=...))", DeprecationWarning, stacklevel=2)
+        self.set_segment_duration_bounds(lower, upper, ref)
+
+    def set_time_options(self, fix_initial=None, initial_val=None, initial_bounds=None, initial_ref=None,
+                         fix_duration=False, duration_val=None, duration_bounds=None, duration_ref=None,
+                         units="s", **unsupported):
+        """The phase's initial time and total duration, with dymos's names (spec.TimeOptions).
+
+        fix_duration=True with duration_val: the sum of the segment durations equals it;
+        duration_bounds=(lower, upper): it lies within them (either side None); duration_ref scales
+        that constraint (default: the segment durations' ref times the number of segments). Both are
+        linear constraints on the segment durations, which stay the design variables (their own
+        bounds: set_segment_duration_bounds).
+
+        The initial time: of the first phase (no link leads to it), fixed at initial_val (default
+        Phase(initial_time=...), 0 s), or with fix_initial=False a design variable within
+        initial_bounds; of a linked phase, the previous phase's final time, which fix_initial=True
+        (with initial_val) or initial_bounds constrain. units: of every time value given here.
+        Unlike dymos, the initial time is fixed unless fix_initial=False is given.
+        """
+        for k in unsupported:
+            raise InputError(f"set_time_options: option {k!r} is not supported here"
+                             + (" (a dymos option with no counterpart in this transcription)"
+                                if k in _DYMOS_TIME_UNSUPPORTED else "")
+                             + "; options are fix_initial, initial_val, initial_bounds, initial_ref, "
+                             "fix_duration, duration_val, duration_bounds, duration_ref, units",
+                             key=f"time_options.{k}")
+        fac = 1.0
+        if units != "s":
+            from openmdao.utils.units import unit_conversion
+            try:
+                fac, off = unit_conversion(units, "s")
+            except (KeyError, ValueError, TypeError) as exc:
+                raise InputError(f"set_time_options: units {units!r} is not a unit of time ({exc})",
+                                 key="time_options.units") from None
+            if off:
+                raise InputError(f"set_time_options: units {units!r} is not a unit of time",
+                                 key="time_options.units")
+
+        def sec(v):
+            return None if v is None else float(v) * fac
+
+        def pair(v):
+            if v is None:
+                return None
+            try:
+                return tuple(sec(b) for b in v)
+            except TypeError:
+                return v  # TimeOptions names the bad value
+
+        opts = TimeOptions(fix_initial=fix_initial, initial_val=sec(initial_val), initial_bounds=pair(initial_bounds),
+                           initial_ref=sec(initial_ref) if initial_ref is not None else 1.0,
+                           fix_duration=bool(fix_duration), duration_val=sec(duration_val),
+                           duration_bounds=pair(duration_bounds), duration_ref=sec(duration_ref))
+        if opts.initial_val is not None:
+            self.spec.initial_time = opts.initial_val
+        self.spec.time_options = opts
 
     def add_parameter(self, name, val=0.0, units=None, opt=False, lower=None, upper=None, ref=1.0,
                       derivs=None):
@@ -156,6 +229,13 @@ class Phase(om.Group):
             ivc.add_output(f"controls:{c.name}", val=np.full((nseg, nc), c.val), units=c.units)
         d0 = spec.duration_lower if spec.duration_lower is not None else 1.0
         ivc.add_output("t_duration", val=np.full(nseg, d0), units="s")
+        if self.time_comp:
+            if self.is_first:
+                ivc.add_output("t_initial", val=spec.initial_time, units="s")
+            self.add_subsystem("time", PhaseTimeComp(num_segments=nseg))
+            self.connect("design.t_duration", "time.t_duration")
+            if self.is_first:
+                self.connect("design.t_initial", "time.t_initial")
 
         prop_promotes = [f"parameters:{p.name}" for p in spec.params]
         if single:
@@ -258,6 +338,22 @@ class Phase(om.Group):
             lo[~free], hi[~free] = -np.inf, np.inf
             self.add_design_var(name, lower=lo.reshape(nseg, nc), upper=hi.reshape(nseg, nc), ref=c.ref)
 
+    def _add_time_terms(self):
+        """set_time_options: the duration constraint; a first phase's free initial time. (A linked
+        phase's initial time is the previous phase's final time: the Trajectory constrains that.)"""
+        o = self.spec.time_options
+        if o is None:
+            return
+        if o.constrains_duration:
+            lo, hi = o.duration_bounds or (None, None)
+            ref = o.duration_ref or self.spec.duration_ref * self.spec.num_segments
+            self.add_constraint("time.duration", lower=lo, upper=hi,
+                                equals=o.duration_val if o.fix_duration else None, ref=ref, linear=True,
+                                alias=f"{self.pathname}.duration")
+        if self.is_first and o.free_initial:
+            lo, hi = o.initial_bounds or (None, None)
+            self._dv("design.t_initial", lo, hi, o.initial_ref, None, "t_initial")
+
     def _add_problem_terms(self, single):
         spec = self.spec
         nseg = spec.num_segments
@@ -276,6 +372,7 @@ class Phase(om.Group):
                     self.add_constraint(f"continuity.control_jumps:{c.name}", equals=0.0, ref=c.ref)
         self._dv("design.t_duration", spec.duration_lower, spec.duration_upper, spec.duration_ref, None,
                  "t_duration")
+        self._add_time_terms()
         if single and self.validity:
             # grades a candidate stopped at the edge of the domain by the time it did not fly
             # (single shooting: the global search's problem). Not in multiple shooting: there the

@@ -112,6 +112,100 @@ class BoundaryConstraint:
                              key=f"boundary_constraints.{self.name}")
 
 
+def _positive(option, value):
+    if value is not None and not (np.isfinite(value) and value > 0):
+        raise InputError(f"set_time_options: {option} must be a positive number of seconds, got {value}",
+                         key=f"time_options.{option}")
+
+
+def _pair(option, value):
+    """(lower, upper) of a bounds option, either side None; None for no bounds."""
+    if value is None:
+        return None
+    try:
+        lo, hi = value
+    except (TypeError, ValueError):
+        raise InputError(f"set_time_options: {option} must be a pair (lower, upper), either of them None, "
+                         f"got {value!r}", key=f"time_options.{option}") from None
+    lo = None if lo is None else float(lo)
+    hi = None if hi is None else float(hi)
+    if lo is not None and hi is not None and lo > hi:
+        raise InputError(f"set_time_options: {option} lower {lo} exceeds upper {hi}",
+                         key=f"time_options.{option}")
+    if lo is None and hi is None:
+        return None
+    return lo, hi
+
+
+@dataclass
+class TimeOptions:
+    """A phase's initial time and total duration (dymos's set_time_options), in seconds.
+
+    The transcription's time variables are the segment durations; the phase's duration is their
+    sum and its final time its initial time plus that sum. fix_duration (duration_val) and
+    duration_bounds are linear constraints on the sum (ref duration_ref). The initial time of the
+    first phase (of a phase no link leads to) is fixed at initial_val unless fix_initial is False,
+    when it is a design variable within initial_bounds; the initial time of a linked phase is the
+    previous phase's final time, and fix_initial / initial_bounds on it are linear constraints on
+    that final time. fix_initial=None: fixed for a first phase, linked otherwise.
+    """
+    fix_initial: bool | None = None
+    initial_val: float | None = None
+    initial_bounds: tuple | None = None
+    initial_ref: float = 1.0
+    fix_duration: bool = False
+    duration_val: float | None = None
+    duration_bounds: tuple | None = None
+    duration_ref: float | None = None
+
+    def __post_init__(self):
+        self.initial_bounds = _pair("initial_bounds", self.initial_bounds)
+        self.duration_bounds = _pair("duration_bounds", self.duration_bounds)
+        if self.fix_duration and self.duration_bounds is not None:
+            raise InputError("set_time_options: fix_duration and duration_bounds together; give one "
+                             "(fix_duration=True with duration_val, or duration_bounds)",
+                             key="time_options.duration_bounds")
+        if self.fix_duration and self.duration_val is None:
+            raise InputError("set_time_options: fix_duration=True needs duration_val (s)",
+                             key="time_options.duration_val")
+        if self.duration_val is not None and not self.fix_duration:
+            raise InputError("set_time_options: duration_val without fix_duration=True; the duration's "
+                             "start value is the sum of the segment durations",
+                             key="time_options.duration_val")
+        _positive("duration_val", self.duration_val)
+        if self.duration_bounds is not None:
+            for side, v in zip(("lower", "upper"), self.duration_bounds):
+                if v is not None and not v > 0:
+                    raise InputError(f"set_time_options: duration_bounds {side} must be positive (s), "
+                                     f"got {v}", key="time_options.duration_bounds")
+        if self.fix_initial and self.initial_bounds is not None:
+            raise InputError("set_time_options: fix_initial and initial_bounds together; give one "
+                             "(fix_initial=True with initial_val, or initial_bounds)",
+                             key="time_options.initial_bounds")
+        if self.fix_initial and self.initial_val is None:
+            raise InputError("set_time_options: fix_initial=True needs initial_val (s)",
+                             key="time_options.initial_val")
+        if self.initial_val is not None and not np.isfinite(self.initial_val):
+            raise InputError(f"set_time_options: initial_val must be finite, got {self.initial_val}",
+                             key="time_options.initial_val")
+        for option in ("initial_ref", "duration_ref"):
+            _positive(option, getattr(self, option))
+
+    @property
+    def free_initial(self) -> bool:
+        """A first phase's initial time is a design variable (fix_initial=False, or bounds given)."""
+        return self.fix_initial is False or (self.fix_initial is None and self.initial_bounds is not None)
+
+    @property
+    def constrains_initial(self) -> bool:
+        """A linked phase's initial time (the previous phase's final time) is constrained."""
+        return bool(self.fix_initial) or self.initial_bounds is not None
+
+    @property
+    def constrains_duration(self) -> bool:
+        return self.fix_duration or self.duration_bounds is not None
+
+
 @dataclass
 class PhaseSpec:
     ode_class: type
@@ -128,6 +222,7 @@ class PhaseSpec:
     fd_step: float = 1e-6
     dense_samples_per_step: int = 4
     initial_time: float = 0.0  # s: the ODE's 'time' input is this plus 'time_phase'
+    time_options: TimeOptions | None = None  # set_time_options; None: the segment durations only
     states: list[StateSpec] = field(default_factory=list)
     controls: list[ControlSpec] = field(default_factory=list)
     params: list[ParamSpec] = field(default_factory=list)

@@ -83,6 +83,8 @@ class Trajectory(om.Group):
         self.transcription = transcription
         self.phases: dict[str, Phase] = {}
         self.links: list[tuple[str, str]] = []
+        self.link_vars: dict[tuple[str, str], set | None] = {}  # None: every shared state and control
+        self.uses_time = False
         self.objective_spec = None
         self.initial_values: dict[str, float] = {}
 
@@ -93,15 +95,57 @@ class Trajectory(om.Group):
         self.phases[name] = phase
         return phase
 
-    def link_phases(self, a, b):
-        for n in (a, b):
-            if n not in self.phases:
-                raise InputError(f"link_phases: unknown phase {n!r}; phases are {list(self.phases)}",
-                                 key="links")
+    def link_phases(self, *args, phases=None, vars=None, locs=("final", "initial"), connected=False):
+        """Link consecutive phases: the state of each at the end of one equals it at the start of the
+        next, and so do the controls with continuity (dymos's keyword form).
+
+        phases: the phases in order (two or more, each directly after the one before); vars: the
+        states and controls to link, None or ['*'] for every state and continuity control they
+        share ('time' is accepted: a linked phase always starts when the previous one ends). Only
+        locs=('final', 'initial') and connected=False exist here. link_phases(a, b) is deprecated.
+        """
+        if args:
+            import warnings
+            if phases is not None or len(args) != 2:
+                raise InputError("link_phases: give phases=[...] (the positional form takes exactly two "
+                                 "phase names)", key="links")
+            warnings.warn("Trajectory.link_phases(a, b) is deprecated; call "
+                          f"link_phases(phases=[{args[0]!r}, {args[1]!r}])", DeprecationWarning, stacklevel=2)
+            phases = list(args)
+        if phases is None or isinstance(phases, str) or len(phases) < 2:
+            raise InputError(f"link_phases: phases must list two or more phase names, got {phases!r}",
+                             key="links.phases")
+        if tuple(locs) != ("final", "initial"):
+            raise InputError(f"link_phases: locs {tuple(locs)!r} is not supported; a phase's end is linked to "
+                             f"the next one's start, locs=('final', 'initial')", key="links.locs")
+        if connected:
+            raise InputError("link_phases: connected=True is not supported; states are linked by equality "
+                             "constraints (multiple shooting) or propagated through (single shooting)",
+                             key="links.connected")
+        if isinstance(vars, str):
+            vars = [vars]
+        if vars is not None:
+            vars = [v for v in vars if v != "time"]
+            if "*" in vars:
+                vars = None
         names = list(self.phases)
-        if names.index(b) != names.index(a) + 1:
-            raise InputError(f"link_phases: {b!r} must directly follow {a!r}", key="links")
-        self.links.append((a, b))
+        for n in phases:
+            if n not in self.phases:
+                raise InputError(f"link_phases: unknown phase {n!r}; phases are {names}", key="links.phases")
+        for a, b in zip(phases[:-1], phases[1:]):
+            if names.index(b) != names.index(a) + 1:
+                raise InputError(f"link_phases: {b!r} must directly follow {a!r}", key="links.phases")
+            if vars is not None:
+                shared = (set(self.phases[a].spec.state_names) | set(self.phases[a].spec.control_names)) & \
+                    (set(self.phases[b].spec.state_names) | set(self.phases[b].spec.control_names))
+                for v in vars:
+                    if v not in shared:
+                        raise InputError(f"link_phases: {v!r} is not a state or control of both {a!r} and "
+                                         f"{b!r}; they share {sorted(shared)}", key="links.vars")
+            if any(l[:2] == (a, b) for l in self.links):
+                raise InputError(f"link_phases: {a!r} and {b!r} are linked twice", key="links.phases")
+            self.links.append((a, b))
+            self.link_vars[(a, b)] = None if vars is None else set(vars)
 
     def set_initial_state(self, name, value):
         """Value of an initial state of the first phase: the default of its design variable (multiple
@@ -119,11 +163,12 @@ class Trajectory(om.Group):
         items = []
         for a, b in self.links:
             pa, pb = self.phases[a], self.phases[b]
+            only = self.link_vars.get((a, b))
             for s in pb.spec.states:
-                if s.name in pa.spec.state_names:
+                if s.name in pa.spec.state_names and (only is None or s.name in only):
                     items.append(("state", a, b, s.name, s))
             for c in pb.spec.controls:
-                if c.name in pa.spec.control_names and c.continuity:
+                if c.name in pa.spec.control_names and c.continuity and (only is None or c.name in only):
                     items.append(("control", a, b, c.name, c))
         return items
 
@@ -136,6 +181,14 @@ class Trajectory(om.Group):
         names = list(self.phases)
         linked_b = {b for _, b in self.links}
         items = self._link_items()
+        if single:
+            for (a, b), only in self.link_vars.items():
+                skipped = set(self.phases[a].spec.state_names) & set(self.phases[b].spec.state_names) - \
+                    (only if only is not None else set(self.phases[b].spec.state_names))
+                if skipped:
+                    raise InputError(f"link_phases: single shooting propagates {b!r} on from {a!r}'s end "
+                                     f"state, so every shared state is linked; vars leaves out "
+                                     f"{sorted(skipped)}", key="links.vars")
         for ph in self.phases.values():
             ph.linked_initial_controls = set()
             ph.next_phase_control_bounds = {}
@@ -143,9 +196,13 @@ class Trajectory(om.Group):
             if kind == "control":
                 self.phases[b].linked_initial_controls.add(var)
                 self.phases[a].next_phase_control_bounds[var] = (sp.lower, sp.upper)
+        # set_time_options on any phase: every phase gets its `time` subsystem, and a linked phase's
+        # initial time is the previous phase's final time
+        self.uses_time = any(ph.spec.time_options is not None for ph in self.phases.values())
         for i, (name, ph) in enumerate(self.phases.items()):
             ph.mode = self.transcription
             ph.is_first = name not in linked_b
+            ph.time_comp = self.uses_time
             ph.bounds_as_constraints = self.bounds_as_constraints
             ph.initial_values = dict(self.initial_values) if i == 0 else {}
             # a phase without parameters has nothing to promote (OpenMDAO rejects a pattern that
@@ -192,6 +249,8 @@ class Trajectory(om.Group):
                     if sp.opt:
                         self.add_constraint(f"linkage.{lname}", equals=0.0, ref=sp.ref)
         self._links = links
+        if self.uses_time:
+            self._link_times()
         # single shooting: free initial states of the first phase are design variables
         first = self.phases[names[0]]
         if single:
@@ -200,6 +259,38 @@ class Trajectory(om.Group):
                     self.add_design_var(f"{names[0]}.initial_states:{s.name}", lower=s.lower,
                                         upper=s.upper, ref=s.ref)
         self._add_objective()
+
+    def _link_times(self):
+        """A linked phase starts when the previous one ends; its initial-time options constrain that end."""
+        pre = self.pathname + "." if self.pathname else ""
+        prev = {b: a for a, b in self.links}
+        for name, ph in self.phases.items():
+            o = ph.spec.time_options
+            reads_time = "time" in [t[0] for t in ph.numerics.time_inputs]
+            if name not in prev:
+                if o is not None and o.free_initial and reads_time:
+                    raise InputError(f"phase {name!r}: a free initial time (set_time_options fix_initial="
+                                     f"False or initial_bounds) is not fed to the ODE's 'time' input; fix it "
+                                     f"(fix_initial=True, initial_val=...) or read 'time_phase'",
+                                     key=f"phases.{name}.time_options.fix_initial")
+                continue
+            a = prev[name]
+            self.connect(f"{a}.time.t_final", f"{name}.time.t_initial")
+            if o is not None and o.initial_val is not None and not o.fix_initial:
+                raise InputError(f"phase {name!r} follows {a!r}: its initial time is {a!r}'s final time; "
+                                 f"initial_val needs fix_initial=True (a constraint on that final time)",
+                                 key=f"phases.{name}.time_options.initial_val")
+            if reads_time and not (o is not None and o.fix_initial):
+                raise InputError(f"phase {name!r} follows {a!r} and its ODE reads 'time': its initial time "
+                                 f"({a!r}'s final time) varies with {a!r}'s durations, which the transcription "
+                                 f"does not feed to the ODE; fix it with set_time_options(fix_initial=True, "
+                                 f"initial_val=...) (a constraint on {a!r}'s final time) or read 'time_phase'",
+                                 key=f"phases.{name}.time_options.fix_initial")
+            if o is not None and o.constrains_initial:
+                lo, hi = o.initial_bounds or (None, None)
+                self.add_constraint(f"{a}.time.t_final", lower=lo, upper=hi,
+                                    equals=o.initial_val if o.fix_initial else None, ref=o.initial_ref,
+                                    linear=True, alias=f"{pre}{name}.initial_time")
 
     def _add_objective(self):
         o = self.objective_spec

@@ -1,0 +1,40 @@
+"""A phase's time: its initial time, total duration and final time from the segment durations.
+
+The segment durations are the transcription's time variables (design variables in both modes);
+a phase's duration is their sum and its final time its initial time plus that sum. Both are
+linear in the inputs with constant partials, so constraints on them (set_time_options) are
+declared linear. The first phase's initial time is a design-variable output of the phase (fixed
+or free); a linked phase's is the previous phase's final time (Trajectory.setup connects them).
+"""
+from __future__ import annotations
+
+import numpy as np
+import openmdao.api as om
+
+
+class PhaseTimeComp(om.ExplicitComponent):
+    """duration = sum(t_duration); t_final = t_initial + duration (s)."""
+
+    def initialize(self):
+        self.options.declare("num_segments", types=int)
+
+    def setup(self):
+        nseg = self.options["num_segments"]
+        self.add_input("t_initial", val=0.0, shape=(1,), units="s")
+        self.add_input("t_duration", val=1.0, shape=(nseg,), units="s")
+        self.add_output("duration", shape=(1,), units="s", desc="the phase's total duration")
+        self.add_output("t_final", shape=(1,), units="s", desc="the phase's final time")
+        cols = np.arange(nseg)
+        self.declare_partials("duration", "t_duration", rows=np.zeros(nseg, dtype=int), cols=cols, val=1.0)
+        self.declare_partials("t_final", "t_duration", rows=np.zeros(nseg, dtype=int), cols=cols, val=1.0)
+        self.declare_partials("t_final", "t_initial", val=1.0)
+
+    def compute(self, inputs, outputs):
+        outputs["duration"], outputs["t_final"] = (v[0] for v in phase_times(inputs["t_initial"],
+                                                                              inputs["t_duration"][None]))
+
+
+def phase_times(t_initial, DT):
+    """The component's rule, for a batch too: t_initial (n,), DT (n, nseg) -> duration (n, 1), t_final (n, 1)."""
+    duration = np.sum(DT, axis=1, keepdims=True)
+    return duration, np.reshape(t_initial, (-1, 1)) + duration
