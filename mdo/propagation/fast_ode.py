@@ -10,6 +10,8 @@ not paid at every Runge-Kutta stage.
 
 Components whose `compute` needs OpenMDAO vectors (ExecComp) are driven
 through their own vectors instead, which is slower but still correct.
+
+What is read from OpenMDAO's internals goes through `mdo.propagation.openmdao_adapter`.
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from openmdao.core.component import Component
 from openmdao.utils.units import unit_conversion
 
 from mdo.errors import InputError
+from mdo.propagation import openmdao_adapter as omi
 from mdo.propagation.rhs_kernels import build_fused_kernel, build_generic_kernel
 
 _log = logging.getLogger(__name__)
@@ -34,10 +37,9 @@ def _ambiguous_inputs(model) -> dict:
     """After a failed setup: promoted inputs of several targets with different units or values ->
     (value, units) of the first target."""
     out = {}
-    meta = model._var_allprocs_abs2meta["input"]
-    local = model._var_abs2meta["input"]
-    for prom, names in model._resolver.prom2abs_iter("input"):
-        names = [names] if isinstance(names, str) else list(names)
+    meta = omi.all_meta(model, "input")
+    local = omi.local_meta(model, "input")
+    for prom, names in omi.promoted_inputs(model):
         if len(names) < 2:
             continue
         units = [meta[a]["units"] for a in names]
@@ -96,10 +98,9 @@ class FastODE:
         strip = len(_WRAP) + 1 if wrapped else 0
         self.problem = prob
         model = prob.model
-        res = model._resolver
-        meta_in = model._var_allprocs_abs2meta["input"]
-        meta_out = model._var_allprocs_abs2meta["output"]
-        conns = model._conn_global_abs_in2out
+        meta_in = omi.all_meta(model, "input")
+        meta_out = omi.all_meta(model, "output")
+        conns = omi.connections(model)
         self.steps: list[_Step] = []
         out_home: dict[str, tuple[dict, str]] = {}
         # promoted input -> list of (dict, key, factor, offset)
@@ -114,13 +115,13 @@ class FastODE:
                                  f"{comp.pathname} is {type(comp).__name__}", key=comp.pathname)
             vec = _needs_vectors(comp)
             pre = comp.pathname + "."
+            in_names, out_names = omi.variable_names(comp, "input"), omi.variable_names(comp, "output")
             ins = {}
-            for rel in comp._var_rel_names["input"]:
+            for rel in in_names:
                 ins[rel] = np.array(prob.get_val(pre + rel), dtype=float)
-            outs = {rel: np.array(prob.get_val(pre + rel), dtype=float)
-                    for rel in comp._var_rel_names["output"]}
+            outs = {rel: np.array(prob.get_val(pre + rel), dtype=float) for rel in out_names}
             step = _Step(comp, ins, outs, vec)
-            for rel in comp._var_rel_names["input"]:
+            for rel in in_names:
                 abs_in = pre + rel
                 src = conns[abs_in]
                 tgt_units = meta_in[abs_in]["units"]
@@ -128,9 +129,9 @@ class FastODE:
                 fac, off = 1.0, 0.0
                 if tgt_units != src_units and tgt_units is not None and src_units is not None:
                     fac, off = unit_conversion(src_units, tgt_units)
-                idx = self._src_indices(model, abs_in)
+                idx = omi.src_indices(model, abs_in)
                 if src.startswith("_auto_ivc."):
-                    prom = res.abs2prom(abs_in, "input")
+                    prom = omi.promoted_name(model, abs_in, "input")
                     if prom not in self.input_meta:
                         self.input_meta[prom] = {"units": src_units,
                                                  "shape": tuple(meta_out[src]["shape"]),
@@ -144,10 +145,10 @@ class FastODE:
                 else:
                     sdict, skey = out_home[src]
                     step.pulls.append((rel, sdict, skey, fac, off, idx))
-            for rel in comp._var_rel_names["output"]:
+            for rel in out_names:
                 abs_out = pre + rel
                 out_home[abs_out] = (outs, rel)
-                prom = res.abs2prom(abs_out, "output")
+                prom = omi.promoted_name(model, abs_out, "output")
                 self.output_meta[prom] = {"units": meta_out[abs_out]["units"],
                                           "shape": tuple(meta_out[abs_out]["shape"]),
                                           "tags": set(meta_out[abs_out].get("tags", ())),
@@ -169,14 +170,6 @@ class FastODE:
                 model.set_input_defaults(prom, val=val, units=units)
             ode = model
         return om.Problem(model=ode, reports=False), wrapped
-
-    @staticmethod
-    def _src_indices(model, abs_in):
-        meta = model._var_abs2meta["input"].get(abs_in, {})
-        si = meta.get("src_indices")
-        if si is None:
-            return None
-        return np.asarray(si.shaped_array(flat=True), dtype=int)
 
     @staticmethod
     def _convert(val, fac, off):
@@ -252,12 +245,12 @@ class FastODE:
 
     @staticmethod
     def _compute_with_vectors(st: _Step) -> None:
-        comp = st.comp
+        vin, vout = omi.vectors(st.comp)
         for k, v in st.inputs.items():
-            comp._inputs[k] = v
-        comp.compute(comp._inputs, comp._outputs)
+            vin[k] = v
+        st.comp.compute(vin, vout)
         for k in st.outputs:
-            st.outputs[k] = np.array(comp._outputs[k])
+            st.outputs[k] = np.array(vout[k])
 
     def output(self, name: str) -> np.ndarray:
         d, k = self.output_slot(name)

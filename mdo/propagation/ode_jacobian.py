@@ -27,6 +27,7 @@ import numpy as np
 import openmdao.api as om
 
 from mdo.errors import InputError
+from mdo.propagation import openmdao_adapter as omi
 
 
 class _Partials(dict):
@@ -42,8 +43,8 @@ def _dynamic_names(ev, other) -> set[str]:
     other.num_nodes in other (two builds of the same group at different sizes)."""
     out = set()
     for io in ("input", "output"):
-        m1 = ev.problem.model._var_allprocs_abs2meta[io]
-        m2 = other.problem.model._var_allprocs_abs2meta[io]
+        m1 = omi.all_meta(ev.problem.model, io)
+        m2 = omi.all_meta(other.problem.model, io)
         for name, meta in m1.items():
             s1, s2 = tuple(meta["shape"]), tuple(m2.get(name, {}).get("shape", ()))
             if s1 and s2 and s1[0] == ev.num_nodes and s2[0] == other.num_nodes and s1[1:] == s2[1:]:
@@ -121,7 +122,7 @@ class ODEJacobian:
     # ------------------------------------------------------------ set-up
     def _component_plan(self, st):
         comp = st.comp
-        if getattr(comp, "_approx_schemes", None):
+        if omi.approximated(comp):
             raise InputError(f"{comp.pathname} ({type(comp).__name__}) has partials approximated by "
                              "OpenMDAO (method 'fd' or 'cs'): the exact propagation derivatives need every "
                              "component's compute_partials; use derivatives='fd' for this phase",
@@ -131,7 +132,7 @@ class ODEJacobian:
         partials = _Partials()
         pairs = []
         nn = self.nn
-        for (of_abs, wrt_abs), meta in comp._subjacs_info.items():
+        for of_abs, wrt_abs, meta in omi.declared_partials(comp):
             of, wrt = of_abs[n:], wrt_abs[n:]
             if wrt in st.outputs or of not in st.outputs or wrt not in st.inputs:
                 continue  # the -1 diagonal of an explicit output, or nothing we carry
