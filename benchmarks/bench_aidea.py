@@ -44,9 +44,11 @@ from typing import Callable
 
 import numpy as np
 
+from mdo.blas_threads import limit_blas_threads
 from mdo.workdir import use_temporary_workdir
 
 use_temporary_workdir()  # OpenMDAO's <problem>_out folders out of the working tree
+limit_blas_threads()  # one BLAS thread, as the platform's own runs have (mdo.blas_threads)
 
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))

@@ -21,9 +21,11 @@ import warnings
 
 import numpy as np
 
+from mdo.blas_threads import limit_blas_threads
 from mdo.workdir import use_temporary_workdir
 
 use_temporary_workdir()  # OpenMDAO's <problem>_out folders out of the working tree
+limit_blas_threads()  # one BLAS thread, as the platform's own runs have (mdo.blas_threads)
 
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))

@@ -76,6 +76,9 @@ def main(argv=None) -> int:
     ap.add_argument("--variant", action="append", default=[],
                     help="an extra IPOPT run with these IPOPT options, KEY=VALUE[,KEY=VALUE...]")
     args = ap.parse_args(argv)
+    from mdo.blas_threads import limit_blas_threads
+
+    limit_blas_threads()  # one BLAS thread, as the platform's own runs have
     warnings.filterwarnings("ignore")
     logging.basicConfig(level=logging.WARNING)
     from mdo.optimize.ipopt import IpoptDriver

@@ -26,6 +26,9 @@ def main(argv=None) -> int:
     ap.add_argument("study", nargs="?", default=os.path.join(ROOT, "studies", "ssto_ascent_quick.yaml"))
     ap.add_argument("--runs", type=int, default=None, help="runs of aidea / random (default: the study's)")
     args = ap.parse_args(argv)
+    from mdo.blas_threads import limit_blas_threads
+
+    limit_blas_threads()  # one BLAS thread, as the platform's own runs have
     warnings.filterwarnings("ignore")
     logging.basicConfig(level=logging.WARNING)
     with tempfile.TemporaryDirectory(prefix="bench-study-") as tmp:

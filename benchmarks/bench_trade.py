@@ -51,6 +51,9 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="the tests' brachistochrone trade instead of the ascent's")
     args = ap.parse_args(argv)
+    from mdo.blas_threads import limit_blas_threads
+
+    limit_blas_threads()  # one BLAS thread, as the platform's own runs have
     warnings.filterwarnings("ignore")
     os.environ.setdefault("PYTHONWARNINGS", "ignore")
     logging.basicConfig(level=logging.WARNING)

@@ -13,6 +13,7 @@ import sys
 import threading
 
 
+from mdo.blas_threads import limit_blas_threads
 from mdo.errors import InputError
 
 
@@ -203,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminated)
+    limit_blas_threads()  # the platform's own work from here on (mdo.blas_threads)
     if "OPENMDAO_WORKDIR" not in os.environ:
         # OpenMDAO's per-problem folders (coloring files) would otherwise land in the user's working directory
         import atexit

@@ -1,5 +1,6 @@
 """One executor interface for evaluating many candidates: serial, local processes, MPI; and `run_tasks`, the
-one for whole tasks (runs of a study, trade points) on the same three.
+one for whole tasks (runs of a study, trade points) on the same three. Every worker process they start caps
+its BLAS thread pools first (`mdo.blas_threads`).
 
 `map_batch(fn, X)` splits the rows of X into one contiguous chunk per worker,
 calls `fn(chunk)` (which returns one row of results per row of the chunk) and
@@ -19,6 +20,8 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Protocol
 
 import numpy as np
+
+from mdo.blas_threads import limit_blas_threads
 
 
 class Executor(Protocol):
@@ -43,7 +46,7 @@ class SerialExecutor:
 class ProcessExecutor:
     def __init__(self, n_workers: int = 2):
         self.n_workers = int(n_workers)
-        self._pool = ProcessPoolExecutor(max_workers=self.n_workers)
+        self._pool = ProcessPoolExecutor(max_workers=self.n_workers, initializer=limit_blas_threads)
 
     def map_batch(self, fn, x):
         chunks = [x[s] for s in split_rows(len(x), self.n_workers) if s.stop > s.start]
@@ -108,7 +111,7 @@ def mpi_pool_executor(max_workers: int | None = None):
 
         raise InputError(f"the MPI executor needs mpi4py and an MPI library, which do not import here ({err}); "
                          f"install the extra: {MPI_INSTALL}", key="--executor") from None
-    return MPIPoolExecutor(max_workers=max_workers)
+    return MPIPoolExecutor(max_workers=max_workers, initializer=limit_blas_threads)
 
 
 def run_tasks(fn: Callable, tasks: list, workers: int = 1, on_result: Callable | None = None,
@@ -153,7 +156,7 @@ def run_tasks(fn: Callable, tasks: list, workers: int = 1, on_result: Callable |
     pending = list(range(len(tasks)))
     ctx = mp.get_context("spawn")  # a clean interpreter per worker: no inherited threads or open FMUs
     while pending:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=limit_blas_threads)
         futs = {}
         try:
             for i in pending:
@@ -175,7 +178,7 @@ def run_tasks(fn: Callable, tasks: list, workers: int = 1, on_result: Callable |
             # culprit is found (it dies again and is recorded); then go back to running them side by side
             while pending:
                 i = pending[0]
-                with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as solo:
+                with ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=limit_blas_threads) as solo:
                     try:
                         r = solo.submit(fn, tasks[i]).result()
                     except BrokenProcessPool:

@@ -20,6 +20,13 @@ atexit.register(shutil.rmtree, _RUN_TMP, ignore_errors=True)
 os.environ.setdefault("OPENMDAO_WORKDIR", os.path.join(_RUN_TMP, "openmdao"))
 os.makedirs(os.environ["OPENMDAO_WORKDIR"], exist_ok=True)
 
+# The platform's own runs (the CLI, its workers, the benchmarks) cap the BLAS thread pools; the tests' figures
+# (evaluation counts, results to the bit, times) are those of such runs, so the test process does the same.
+# Importing mdo alone does not (tests/test_blas_threads.py, in fresh interpreters).
+from mdo.blas_threads import limit_blas_threads  # noqa: E402
+
+limit_blas_threads()
+
 try:  # hypothesis keeps its example database and caches out of the working tree as well
     from hypothesis.configuration import set_hypothesis_home_dir
 
