@@ -30,7 +30,7 @@ phase.add_state("x", fix_initial=True, upper=20.0, ref=10.0)   # model units: m,
 phase.add_state("y", fix_initial=True, ref=10.0)
 phase.add_state("v", fix_initial=True, ref=10.0)
 phase.add_control("theta", lower=0.01, upper=np.radians(178.0), ref=1.0)
-phase.set_duration_bounds(0.05, 2.0, ref=1.0)                  # each segment's duration, s
+phase.set_segment_duration_bounds(0.05, 2.0, ref=1.0)          # each segment's duration, s
 phase.add_parameter("g", 9.80665, units="m/s**2")
 phase.add_boundary_constraint("x", loc="final", equals=10.0, ref=10.0)
 phase.add_boundary_constraint("y", loc="final", equals=5.0, ref=10.0)

@@ -227,7 +227,7 @@ class BatchEvaluator:
                 va = out[f"{a}.design.controls:{var}"][:, -1:]
                 vb = out[f"{b}.design.controls:{var}"][:, :1]
             out[f"linkage.{lname}"] = vb - va
-        o = t.objective_spec
+        o = getattr(t, "objective_in_use", None) or t.objective_spec
         if o is not None:
             J = np.full((n, 1), float(o["offset"]))
             if o["name"] is not None:

@@ -72,6 +72,28 @@ def fd_steps(rel, value, ref):
     return rel * np.maximum(ref, _FD_MIN_REL * np.abs(value))
 
 
+def _convert(item, kind, given, units, values, scales):
+    """item's `values` (affine) and `scales` (factor only) from the units `given` to `units`; then
+    item.given_units = None, so a second conversion (a rebuilt PhaseNumerics) does nothing."""
+    if given is None:
+        return
+    from openmdao.utils.units import unit_conversion
+    try:
+        fac, off = unit_conversion(given, units)
+    except (KeyError, ValueError, TypeError, AttributeError):
+        raise InputError(f"{kind} {item.name!r}: units {given!r} cannot be converted to its units {units!r}",
+                         key=f"{kind.replace(' ', '_')}s.{item.name}.units") from None
+    for a in values:
+        v = getattr(item, a)
+        if v is not None:
+            setattr(item, a, (np.asarray(v, dtype=float) + off) * fac if np.ndim(v) else (float(v) + off) * fac)
+    for a in scales:
+        v = getattr(item, a)
+        if v is not None:
+            setattr(item, a, v * abs(fac))
+    item.given_units = None
+
+
 class PhaseNumerics:
     def __init__(self, spec: PhaseSpec, cache: FastODECache | None = None):
         self.spec = spec
@@ -182,6 +204,7 @@ class PhaseNumerics:
             if pc.name not in known:
                 raise InputError(f"constraint on {pc.name!r}: not a state, control or ODE output; "
                                  f"choose from {sorted(known)}", key=f"constraints.{pc.name}")
+        self._convert_given_units(outs)
         for s in spec.states:
             ev2.output_slot(s.rate_source)
         if spec.duration_lower is not None and spec.duration_lower <= 0:
@@ -191,6 +214,31 @@ class PhaseNumerics:
                 and spec.duration_lower > spec.duration_upper):
             raise InputError(f"segment duration bounds are inconsistent: lower {spec.duration_lower} "
                              f"> upper {spec.duration_upper}", key="duration")
+
+    def _convert_given_units(self, outs):
+        """Numbers given in other units (add_state(..., units=...), add_control, the constraints') to
+        the variables' own units, once; and the indices of path constraints checked."""
+        spec = self.spec
+        units = {s.name: s.units for s in spec.states}
+        units.update({c.name: c.units for c in spec.controls})
+        for s in spec.states:
+            _convert(s, "state", s.given_units, s.units, ("lower", "upper", "final_value"), ("ref", "defect_ref"))
+        for c in spec.controls:
+            _convert(c, "control", c.given_units, c.units, ("lower", "upper", "val"), ("ref",))
+        for kind, cons in (("path constraint", spec.path_constraints),
+                           ("boundary constraint", spec.boundary_constraints)):
+            for pc in cons:
+                u = units[pc.name] if pc.name in units else outs[pc.name]["units"]
+                _convert(pc, kind, pc.given_units, u, ("lower", "upper", "equals"), ("ref",))
+        for pc in spec.path_constraints:
+            shape = outs[pc.name]["shape"] if pc.name in outs and pc.name not in units else (2,)
+            k = int(np.prod(shape[1:]))
+            pc.node_size = k
+            if pc.indices is not None and (max(pc.indices) >= k or (pc.enforce == "intervals" and k > 1)):
+                raise InputError(f"path constraint {pc.name!r}: indices {pc.indices} "
+                                 + (f"with enforce='intervals' (one value per node only)" if k > 1 else
+                                    f"out of range: it has {k} value{'s' if k > 1 else ''} per node"),
+                                 key=f"path_constraints.{pc.name}.indices")
 
     @property
     def time_dependent(self) -> bool:

@@ -66,23 +66,54 @@ class Phase(om.Group):
         self._numerics: PhaseNumerics | None = None
         self.initial_values: dict[str, float] = {}  # the Trajectory's set_initial_state, first phase
         self.validity: list[tuple[str, float | None, float | None]] = []
+        self.objective_request = None  # Phase.add_objective, read by the Trajectory
         self.time_comp = False  # the Trajectory sets this before setup: a `time` subsystem (set_time_options)
 
     # -------------------------------------------------------------- user API
-    def add_state(self, name, rate_source=None, lower=None, upper=None, ref=1.0, defect_ref=None,
-                  fix_initial=False, fix_final=False, final_value=None):
+    def add_state(self, name, *args, units=None, rate_source=None, lower=None, upper=None, ref=1.0,
+                  defect_ref=None, fix_initial=False, fix_final=False, final_value=None):
+        """A state, dymos's keyword form: add_state(name, units=..., rate_source=..., lower=..., ...).
+
+        units: the units of lower, upper, ref, defect_ref (and final_value) as given here; they are
+        converted to the state's own units, the ODE's (the variables are in those). rate_source: the
+        ODE output that is its rate (default: the output tagged 'dymos.state_rate_source:<name>').
+        fix_initial: the first phase's initial value is not a design variable. fix_final with
+        final_value is deprecated: it is an equality constraint here, not dymos's fixed design
+        variable; call add_boundary_constraint(name, loc='final', equals=...). Positional
+        arguments after the name are deprecated (the old order: rate_source, lower, upper, ref,
+        defect_ref, fix_initial, fix_final, final_value)."""
+        import warnings
+        if args:
+            old = ("rate_source", "lower", "upper", "ref", "defect_ref", "fix_initial", "fix_final", "final_value")
+            if len(args) > len(old):
+                raise InputError(f"add_state {name!r}: too many positional arguments", key=f"states.{name}")
+            warnings.warn(f"Phase.add_state({name!r}, ...) with positional arguments after the name is "
+                          f"deprecated; pass them by keyword: add_state({name!r}, "
+                          + ", ".join(f"{k}=..." for k in old[:len(args)]) + ")", DeprecationWarning, stacklevel=2)
+            vals = dict(zip(old, args))
+            rate_source = vals.get("rate_source", rate_source)
+            lower, upper = vals.get("lower", lower), vals.get("upper", upper)
+            ref, defect_ref = vals.get("ref", ref), vals.get("defect_ref", defect_ref)
+            fix_initial, fix_final = vals.get("fix_initial", fix_initial), vals.get("fix_final", fix_final)
+            final_value = vals.get("final_value", final_value)
         if name in self.spec.state_names:
             raise InputError(f"state {name!r} added twice", key=f"states.{name}")
         if fix_final and final_value is None:
             raise InputError(f"state {name!r}: fix_final needs final_value", key=f"states.{name}")
-        self.spec.states.append(StateSpec(name, rate_source, lower, upper, ref, defect_ref,
-                                          fix_initial, fix_final, final_value))
+        if fix_final:
+            warnings.warn(f"add_state({name!r}, fix_final=True, final_value=...) is deprecated (in dymos "
+                          f"fix_final means a fixed design variable); call add_boundary_constraint({name!r}, "
+                          f"loc='final', equals=...)", DeprecationWarning, stacklevel=2)
+        self.spec.states.append(StateSpec(name, rate_source, lower, upper, ref, defect_ref, fix_initial,
+                                          fix_final, final_value, given_units=units))
         self._numerics = None
 
-    def add_control(self, name, lower=None, upper=None, ref=1.0, opt=True, val=0.0, continuity=True):
+    def add_control(self, name, lower=None, upper=None, ref=1.0, opt=True, val=0.0, continuity=True, units=None):
+        """A control on the segments' Chebyshev nodes. units: of lower, upper, ref and val as given here
+        (converted to the ODE input's units, in which the control is)."""
         if name in self.spec.control_names:
             raise InputError(f"control {name!r} added twice", key=f"controls.{name}")
-        self.spec.controls.append(ControlSpec(name, lower, upper, ref, opt, val, continuity))
+        self.spec.controls.append(ControlSpec(name, lower, upper, ref, opt, val, continuity, given_units=units))
         self._numerics = None
 
     def set_segment_duration_bounds(self, lower=None, upper=None, ref=1.0):
@@ -169,20 +200,45 @@ class Phase(om.Group):
         self.spec.params.append(p)
         self._numerics = None
 
-    def add_path_constraint(self, name, lower=None, upper=None, ref=1.0, enforce="points"):
-        """lower <= name <= upper along the phase (name: a state, control or ODE output).
+    def add_path_constraint(self, name, lower=None, upper=None, equals=None, ref=1.0, enforce="points",
+                            units=None, indices=None):
+        """lower <= name <= upper (or name = equals) along the phase (name: a state, control or ODE output).
 
         enforce='points' constrains the value at each path point. enforce='intervals'
         constrains, for each interval between consecutive path points, the maximum (for an
         upper bound) or minimum (lower bound) over the whole interval of a C1 dense output of
         the value (peaks.py), so that the bound holds between the path points too: one
-        constraint per interval instead of one per point.
+        constraint per interval instead of one per point (no equals there). units: of the
+        bounds and ref as given (converted to the variable's). indices: for an ODE output with
+        several values per node (shape (num_nodes, k)), which of the k to constrain, as in dymos.
         """
-        self.spec.path_constraints.append(PathConstraint(name, lower, upper, ref, enforce))
+        self.spec.path_constraints.append(PathConstraint(name, lower, upper, ref, enforce, equals=equals,
+                                                         indices=indices, given_units=units))
         self._numerics = None
 
-    def add_boundary_constraint(self, name, loc="final", lower=None, upper=None, equals=None, ref=1.0):
-        self.spec.boundary_constraints.append(BoundaryConstraint(name, loc, lower, upper, equals, ref))
+    def add_boundary_constraint(self, name, loc="final", lower=None, upper=None, equals=None, ref=1.0, units=None):
+        """lower <= name <= upper (or name = equals) at the phase's initial or final point (loc). units:
+        of the bounds and ref as given (converted to the variable's)."""
+        self.spec.boundary_constraints.append(BoundaryConstraint(name, loc, lower, upper, equals, ref,
+                                                                 given_units=units))
+        self._numerics = None
+
+    def add_objective(self, name, loc="final", ref=1.0, scaler=None, index=None, **kwargs):
+        """dymos's Phase.add_objective: the Trajectory's objective (Trajectory.set_objective) is this
+        phase's `name` at `loc`; name 'time' is the total time (every segment's duration). OpenMDAO's
+        own add_objective on a phase would bypass the Trajectory's objective component: it is not
+        offered (a response on one of the phase's outputs still goes through Trajectory.set_objective)."""
+        if kwargs or index is not None:
+            raise InputError(f"Phase.add_objective: {sorted(kwargs) + (['index'] if index is not None else [])} "
+                             f"not supported; name, loc, ref and scaler are", key="objective")
+        if loc not in ("initial", "final"):
+            raise InputError(f"Phase.add_objective: loc must be 'initial' or 'final', got {loc!r}",
+                             key="objective.loc")
+        if scaler is not None:
+            if not scaler > 0:
+                raise InputError(f"Phase.add_objective: scaler must be positive, got {scaler}", key="objective.scaler")
+            ref = 1.0 / scaler
+        self.objective_request = dict(name=name, loc=loc, ref=ref)
 
     def add_validity_check(self, name, lower=None, upper=None):
         """The model's domain: lower <= name <= upper (a state or ODE output; for example altitude
@@ -400,8 +456,12 @@ class Phase(om.Group):
             taken = {self.source_of(bc.name, bc.loc)[1] % npts for bc in spec.boundary_constraints
                      if self.source_of(bc.name, bc.loc)[0] == src}
             idx = [i for i in range(npts) if i not in taken]
-            self.add_constraint(src, lower=pc.lower, upper=pc.upper, ref=pc.ref,
-                                indices=None if not taken else idx, alias=f"{self.pathname}.path:{pc.name}")
+            if pc.indices is not None:  # values per node of a vector output (numerics checked them)
+                k = getattr(pc, "node_size", 1)
+                idx = [i * k + j for i in idx for j in pc.indices]
+            self.add_constraint(src, lower=pc.lower, upper=pc.upper, equals=pc.equals, ref=pc.ref,
+                                indices=None if not taken and pc.indices is None else idx,
+                                alias=f"{self.pathname}.path:{pc.name}")
         for bc in spec.boundary_constraints:
             src, idx = self.source_of(bc.name, bc.loc)
             self.add_constraint(src, lower=bc.lower, upper=bc.upper, equals=bc.equals, ref=bc.ref,

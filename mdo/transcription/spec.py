@@ -30,6 +30,7 @@ class StateSpec:
     fix_final: bool = False
     final_value: float | None = None
     units: str | None = None
+    given_units: str | None = None  # units of the numbers above as the user gave them (numerics converts)
 
     def __post_init__(self):
         _check_bounds("state", self.name, self.lower, self.upper)
@@ -48,6 +49,7 @@ class ControlSpec:
     val: float = 0.0
     continuity: bool = True
     units: str | None = None
+    given_units: str | None = None
 
     def __post_init__(self):
         _check_bounds("control", self.name, self.lower, self.upper)
@@ -79,12 +81,28 @@ class PathConstraint:
     upper: float | None = None
     ref: float = 1.0
     enforce: str = "points"
+    equals: float | None = None
+    indices: list | None = None  # of the values per node of a vector output
+    given_units: str | None = None
 
     def __post_init__(self):
         _check_bounds("path constraint", self.name, self.lower, self.upper)
-        if self.lower is None and self.upper is None:
-            raise InputError(f"path constraint {self.name!r} needs a lower or an upper bound",
+        if self.equals is not None and (self.lower is not None or self.upper is not None):
+            raise InputError(f"path constraint {self.name!r}: equals or lower/upper, not both",
+                             key=f"path_constraints.{self.name}.equals")
+        if self.lower is None and self.upper is None and self.equals is None:
+            raise InputError(f"path constraint {self.name!r} needs a lower or an upper bound, or equals",
                              key=f"path_constraints.{self.name}")
+        if self.equals is not None and self.enforce == "intervals":
+            raise InputError(f"path constraint {self.name!r}: equals with enforce='intervals' (a bound on "
+                             f"the maximum or minimum over each interval) has no meaning; use "
+                             f"enforce='points'", key=f"path_constraints.{self.name}.equals")
+        if self.indices is not None:
+            idx = np.atleast_1d(np.asarray(self.indices))
+            if idx.ndim != 1 or idx.size == 0 or idx.dtype.kind not in "iu" or np.any(idx < 0):
+                raise InputError(f"path constraint {self.name!r}: indices must be a list of non-negative "
+                                 f"integers, got {self.indices!r}", key=f"path_constraints.{self.name}.indices")
+            self.indices = [int(i) for i in idx]
         if self.enforce not in ENFORCE:
             raise InputError(f"path constraint {self.name!r}: enforce must be one of {ENFORCE}, "
                              f"got {self.enforce!r}", key=f"path_constraints.{self.name}.enforce")
@@ -101,6 +119,7 @@ class BoundaryConstraint:
     upper: float | None = None
     equals: float | None = None
     ref: float = 1.0
+    given_units: str | None = None
 
     def __post_init__(self):
         if self.loc not in ("initial", "final"):

@@ -86,6 +86,7 @@ class Trajectory(om.Group):
         self.link_vars: dict[tuple[str, str], set | None] = {}  # None: every shared state and control
         self.uses_time = False
         self.objective_spec = None
+        self.objective_in_use = None  # set_objective's or a phase's add_objective, at setup
         self.initial_values: dict[str, float] = {}
 
     # ------------------------------------------------------------ user API
@@ -157,6 +158,18 @@ class Trajectory(om.Group):
         """J = scale * <name at loc of phase> + offset + time_weight * total time."""
         self.objective_spec = dict(phase=phase, name=name, loc=loc, scale=scale, offset=offset,
                                    time_weight=time_weight, ref=ref)
+
+    def add_objective(self, name, *args, **kwargs):
+        """Not OpenMDAO's: the Trajectory's objective is its objective component's J, set with
+        set_objective (or a phase's add_objective, dymos's form). An objective added on any other
+        output of the trajectory would bypass it, so that is an error; 'objective.J' itself passes
+        (a subclass adding the component's output)."""
+        if name != "objective.J":
+            raise InputError(f"Trajectory.add_objective({name!r}): the trajectory's objective is set with "
+                             f"Trajectory.set_objective(phase, name, loc=..., ...) or "
+                             f"Phase.add_objective(name, loc=...); OpenMDAO's add_objective on another output "
+                             f"would bypass its objective component", key="objective")
+        return super().add_objective(name, *args, **kwargs)
 
     # ------------------------------------------------------------ build
     def _link_items(self):
@@ -293,7 +306,20 @@ class Trajectory(om.Group):
                                     linear=True, alias=f"{pre}{name}.initial_time")
 
     def _add_objective(self):
+        asked = [(n, ph.objective_request) for n, ph in self.phases.items() if ph.objective_request is not None]
+        if len(asked) > 1 or (asked and self.objective_spec is not None):
+            raise InputError("more than one objective: " + ", ".join(
+                [f"Phase {n!r}.add_objective({r['name']!r})" for n, r in asked]
+                + (["Trajectory.set_objective"] if self.objective_spec is not None else [])), key="objective")
         o = self.objective_spec
+        if asked:
+            n, r = asked[0]
+            o = dict(phase=None, name=None, loc="final", scale=1.0, offset=0.0, time_weight=0.0, ref=r["ref"])
+            if r["name"] == "time":
+                o["time_weight"] = 1.0
+            else:
+                o.update(phase=n, name=r["name"], loc=r["loc"])
+        self.objective_in_use = o  # what the batch path evaluates
         if o is None:
             return
         has_value = o["name"] is not None
