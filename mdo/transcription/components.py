@@ -229,6 +229,12 @@ class PropagationComp(om.ExplicitComponent):
 
     def compute(self, inputs, outputs):
         N = self.options["numerics"]
+        dt = np.asarray(inputs["t_duration"], dtype=float)
+        if not np.all(dt > 0):
+            bad = np.nonzero(~(dt > 0))[0]
+            raise om.AnalysisError(f"{self.pathname}: a segment's duration must be positive; segment"
+                                   f"{'s' if bad.size > 1 else ''} {bad.tolist()} of this phase "
+                                   f"{'have' if bad.size > 1 else 'has'} {dt[bad].tolist()} s")
         z = self._z(inputs)
         pv = self._pvals(inputs)
         single = self.options["mode"] == "single"

@@ -420,7 +420,9 @@ class PhaseNumerics:
             frac = n_flown / self.plan.steps
             # non-finite inputs are no trajectory at all: they stay non-finite (stopping would
             # freeze them at a finite start and hide the bad input)
-            given = np.isfinite(dt) & np.isfinite(x0).all(axis=0)
+            # (a segment of zero or negative duration is no trajectory either: propagated backwards
+            # it would give finite, meaningless states)
+            given = np.isfinite(dt) & (np.asarray(dt) > 0) & np.isfinite(x0).all(axis=0)
             if ust is not None:
                 given &= np.isfinite(ust).all(axis=(0, 1))
             if not given.all():
