@@ -16,7 +16,7 @@ What is read from OpenMDAO's internals goes through `mdo.propagation.openmdao_ad
 from __future__ import annotations
 
 import logging
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import openmdao.api as om
@@ -50,6 +50,26 @@ def _ambiguous_inputs(model) -> dict:
     return out
 
 
+class Pull(NamedTuple):
+    """Where a component input's value comes from: another component's output, ``src[key]``, times
+    ``factor`` after adding ``offset`` (a unit conversion), at the flat indices ``index`` (None: all)."""
+    rel: str
+    src: dict
+    key: str
+    factor: float
+    offset: float
+    index: np.ndarray | None
+
+
+class Target(NamedTuple):
+    """Where a promoted input's value goes: ``values[key]``, a component's input dict, converted from the
+    promoted name's units as (value + offset) * factor."""
+    values: dict
+    key: str
+    factor: float
+    offset: float
+
+
 class _Step:
     __slots__ = ("comp", "inputs", "outputs", "pulls", "vector_mode")
 
@@ -57,7 +77,7 @@ class _Step:
         self.comp = comp
         self.inputs = inputs
         self.outputs = outputs
-        self.pulls = []  # (dst_key, src_dict, src_key, factor, offset, flat_idx)
+        self.pulls: list[Pull] = []
         self.vector_mode = vector_mode
 
 
@@ -104,7 +124,7 @@ class FastODE:
         self.steps: list[_Step] = []
         out_home: dict[str, tuple[dict, str]] = {}
         # promoted input -> list of (dict, key, factor, offset)
-        self._targets: dict[str, list[tuple[dict, str, float, float]]] = {}
+        self._targets: dict[str, list[Target]] = {}
         self.input_meta: dict[str, dict[str, Any]] = {}
         self.output_meta: dict[str, dict[str, Any]] = {}
         for comp in model.system_iter(recurse=True, typ=Component):
@@ -140,11 +160,11 @@ class FastODE:
                     if idx is not None:
                         raise InputError(f"promoted ODE input {prom} with src_indices is not supported "
                                          "by the fast evaluator", key=prom)
-                    self._targets.setdefault(prom, []).append((ins, rel, fac, off))
+                    self._targets.setdefault(prom, []).append(Target(ins, rel, fac, off))
                     ins[rel] = self._convert(self.input_meta[prom]["default"], fac, off)
                 else:
                     sdict, skey = out_home[src]
-                    step.pulls.append((rel, sdict, skey, fac, off, idx))
+                    step.pulls.append(Pull(rel, sdict, skey, fac, off, idx))
             for rel in out_names:
                 abs_out = pre + rel
                 out_home[abs_out] = (outs, rel)
@@ -203,7 +223,7 @@ class FastODE:
         for st in self.steps:
             plain = tuple((st.inputs, rel, sdict, skey) for rel, sdict, skey, fac, off, idx in st.pulls
                           if idx is None and fac == 1.0 and off == 0.0)
-            other = tuple(p for p in st.pulls if not (p[5] is None and p[3] == 1.0 and p[4] == 0.0))
+            other = tuple(p for p in st.pulls if not (p.index is None and p.factor == 1.0 and p.offset == 0.0))
             plan.append((st, st.inputs, st.outputs, plain, other,
                          None if st.vector_mode else st.comp.compute))
         self._eval_plan = tuple(plan)

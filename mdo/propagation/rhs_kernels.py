@@ -41,7 +41,7 @@ def _point_kernel(step, n):
     pk = get()
     if pk is None:
         return None
-    if any(p[5] is not None for p in step.pulls):
+    if any(p.index is not None for p in step.pulls):
         return None
     if set(pk.outputs) != set(step.outputs) or not set(pk.inputs) <= set(step.inputs):
         return None
@@ -197,10 +197,10 @@ def _emit_plain_step(b, py, i, views):
             continue
         _, n_st, orel, fac, off = src
         view = views.get((n_st, orel))
-        pull = next(p for p in st.pulls if p[0] == rel)
-        expr = b.ref(view, "V") if view is not None else f"{b.ref(pull[1], 'd')}[{pull[2]!r}]"
-        if pull[5] is not None:
-            expr = f"{expr}.ravel()[{b.ref(pull[5], 'i')}]"
+        pull = next(p for p in st.pulls if p.rel == rel)
+        expr = b.ref(view, "V") if view is not None else f"{b.ref(pull.src, 'd')}[{pull.key!r}]"
+        if pull.index is not None:
+            expr = f"{expr}.ravel()[{b.ref(pull.index, 'i')}]"
         py.append(f"    {ins}[{rel!r}] = {_conv(expr, fac, off)}")
     if st.vector_mode:
         py.append(f"    {b.ref(b.fast._compute_with_vectors, 'c')}({b.ref(st, 's')})")
@@ -240,8 +240,8 @@ def _compile_run(b, idx, pks, buf_row, views, rates_done):
                 if (n_st, orel) in views:
                     arr = b.ref(views[(n_st, orel)], "V")
                 else:
-                    pull = next(p for p in step.pulls if p[0] == rel)
-                    arr = f"{b.ref(pull[1], 'd')}[{pull[2]!r}]"
+                    pull = next(p for p in step.pulls if p.rel == rel)
+                    arr = f"{b.ref(pull.src, 'd')}[{pull.key!r}]"
                 expr = _at(external(arr))
             return _conv(expr, fac, off)
         _, prom, fac, off = src
