@@ -328,3 +328,22 @@ def test_a_time_dependent_ode_after_a_link_needs_a_fixed_initial_time():
     x1 = p.get_val("p1.design.states:x")[0]
     assert p.get_val("p1.propagate.x_final:x")[0] - x1 == pytest.approx(1.5, rel=1e-13)
     assert "p1.initial_time" in p.model.get_constraints()
+
+
+@pytest.mark.parametrize("mode", ["multiple", "single"])
+def test_a_guess_carries_a_free_initial_time(mode):
+    """get_guess / set_guess (the strategies' hand-over to the NLP) keep a first phase's initial time."""
+    from mdo.transcription.guess import get_guess, set_guess, single_to_multiple
+    src = _max_distance("single", True)
+    src.phases["p0"].set_time_options(fix_initial=False, initial_bounds=(-0.5, 0.5))
+    p = _problem(src, driver=False)
+    p.set_val("p0.design.t_initial", 0.375)
+    p.run_model()
+    g = get_guess(p, src)
+    assert g["phases"]["p0"]["t_initial"] == 0.375 and "t_initial" not in g["phases"]["p1"]
+    dst = _max_distance(mode, True)
+    dst.phases["p0"].set_time_options(fix_initial=False, initial_bounds=(-0.5, 0.5))
+    q = _problem(dst, driver=False)
+    set_guess(q, dst, single_to_multiple(dst, g) if mode == "multiple" else g)
+    q.run_model()
+    assert q.get_val("p1.time.t_initial")[0] == pytest.approx(0.375 + g["phases"]["p0"]["t_duration"][0])

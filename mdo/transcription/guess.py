@@ -2,7 +2,7 @@
 
 A guess is {"initial": {state: value}, "parameters": {name: array},
 "phases": {phase: {"states": {s: (nseg,)}, "controls": {u: (nseg, nc)},
-"t_duration": (nseg,)}}}. "states" (segment initial states) may be absent in a
+"t_duration": (nseg,)[, "t_initial": s, a phase's own initial time (set_time_options)]}}}. "states" (segment initial states) may be absent in a
 single-shooting guess; `single_to_multiple` fills it by propagating with the
 phase's own fixed-step integrator, so the multiple-shooting defects of the
 result are zero to round-off.
@@ -31,6 +31,8 @@ def get_guess(prob, traj, prefix=None) -> dict:
         else:
             d["states"] = {s.name: np.array(prob.get_val(f"{pre}{pn}.propagate.states:{s.name}"))
                            for s in spec.states}
+        if getattr(ph, "time_comp", False) and ph.is_first:  # set_time_options: its own initial time
+            d["t_initial"] = float(np.ravel(prob.get_val(f"{pre}{pn}.design.t_initial"))[0])
         g["phases"][pn] = d
         for p in spec.params:
             g["parameters"][p.name] = np.array(prob.get_val(f"{pre}parameters:{p.name}"))
@@ -49,6 +51,8 @@ def set_guess(prob, traj, guess, prefix=None) -> None:
             if c.name in d.get("controls", {}):
                 prob.set_val(f"{pre}{pn}.design.controls:{c.name}", d["controls"][c.name])
         prob.set_val(f"{pre}{pn}.design.t_duration", d["t_duration"])
+        if "t_initial" in d and getattr(ph, "time_comp", False) and ph.is_first:
+            prob.set_val(f"{pre}{pn}.design.t_initial", d["t_initial"])
         if traj.transcription == "multiple":
             if "states" not in d:
                 raise InputError(f"guess for phase {pn!r} has no segment states; use single_to_multiple",
