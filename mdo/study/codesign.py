@@ -7,6 +7,14 @@
     ├─ linkage
     └─ objective        J = scale * value + offset + sum(w * vehicle.<out>); payload = -(scale * value + ...)
 
+A minimum-m0 study (objective.initial_mass) adds the free initial mass, one variable in both transcriptions:
+
+    ├─ initial_state       IndepVarComp: <state> (m0), a design variable in its bounds
+    ├─ initial_state_link  multiple shooting: first phase's design.states:<state>[0] - m0 = 0 (linear)
+    └─ objective           J = m0; payload = <phase>.x_final:<state> - sum(w * vehicle.<out>), a constraint
+
+In single shooting (AIDEA, the heuristic) m0 feeds the first phase's initial_states:<state> by a connection.
+
 The vehicle's design variables are design variables of the problem in both transcriptions, so the NLP
 solves them with the trajectory (exact totals through the vehicle group's partials and the propagation's
 parameter derivatives) and AIDEA samples them with the controls and durations. The batch evaluation that
@@ -84,16 +92,24 @@ class VehicleObjectiveComp(ObjectiveComp):
         super().initialize()
         self.options.declare("terms", types=list, default=[])  # [(output name, weight, units)]
         self.options.declare("payload", types=bool, default=False)
+        # the payload from its own input `payload_mass` (a minimum-m0 objective): payload = payload_mass -
+        # sum(w * vehicle terms), and J has no vehicle terms
+        self.options.declare("payload_mass", types=bool, default=False)
 
     def setup(self):
         super().setup()
         o = self.options
         for name, w, units in o["terms"]:
             self.add_input(f"vehicle:{name}", shape=(1,), units=units)
-            self.declare_partials("J", f"vehicle:{name}", val=w)
+            if not o["payload_mass"]:
+                self.declare_partials("J", f"vehicle:{name}", val=w)
         if o["payload"]:
             self.add_output("payload", shape=(1,), units=o["units"])
-            self.declare_partials("payload", "value", val=-o["scale"])
+            if o["payload_mass"]:
+                self.add_input("payload_mass", shape=(1,), units=o["units"])
+                self.declare_partials("payload", "payload_mass", val=1.0)
+            else:
+                self.declare_partials("payload", "value", val=-o["scale"])
             for name, w, _ in o["terms"]:
                 self.declare_partials("payload", f"vehicle:{name}", val=-w)
 
@@ -101,6 +117,10 @@ class VehicleObjectiveComp(ObjectiveComp):
         super().compute(inputs, outputs)
         o = self.options
         terms = sum(w * inputs[f"vehicle:{name}"][0] for name, w, _ in o["terms"])
+        if o["payload_mass"]:
+            if o["payload"]:
+                outputs["payload"] = inputs["payload_mass"][0] - terms
+            return
         outputs["J"] = outputs["J"] + terms
         if o["payload"]:
             outputs["payload"] = -(o["scale"] * inputs["value"][0] + terms)
@@ -116,9 +136,13 @@ class VehicleBatch(BatchEvaluator):
         t = self.traj
         vs = t.vehicle_spec
         vin, rest = {}, {}
+        im = t.initial_mass
+        m0 = None
         for name, v in dv.items():
             rel = self._rel(name)
-            if rel.startswith("vehicle_inputs."):
+            if im is not None and rel == f"initial_state.{im.state}":
+                m0 = np.asarray(v, dtype=float).reshape(n, 1)
+            elif rel.startswith("vehicle_inputs."):
                 vin[rel.split(".", 1)[1]] = np.asarray(v, dtype=float).reshape(n)
             else:
                 rest[name] = v
@@ -128,13 +152,28 @@ class VehicleBatch(BatchEvaluator):
         vout = t.vehicle_evaluator(full)
         for p, v in feed_values(vs, full, vout, t.parameter_units()).items():
             rest[f"parameters:{p}"] = v.reshape(n, 1)
+        if im is not None:
+            if m0 is None:
+                m0 = np.full((n, 1), float(np.ravel(t.get_val(f"initial_state.{im.state}"))[0]))
+            if t.transcription == "single":  # the first phase flies from m0
+                rest[f"{im.phase}.initial_states:{im.state}"] = m0
         out, bad = super().evaluate_sources(rest, n)
+        if im is not None:
+            out[f"initial_state.{im.state}"] = m0
+            if t.transcription == "multiple":
+                out[f"initial_state_link.{im.state}"] = out[f"{im.phase}.design.states:{im.state}"][:, :1] - m0
         for k, v in vout.items():
             out[f"vehicle.{k}"] = v.reshape(n, 1)
         for k, v in full.items():
             out[f"vehicle_inputs.{k}"] = np.asarray(v).reshape(n, 1)
         o = t.objective_spec
-        if o is not None and "objective.J" in out:
+        if o is not None and "objective.J" in out and im is not None:
+            pp, ps = o["payload_mass"]
+            terms = sum(w * vout[k].reshape(n, 1) for k, w in o["payload_terms"].items())
+            out["objective.payload"] = out[f"{pp}.propagate.x_final:{ps}"][:, -1:] - terms
+            out["objective.J"] = m0 * o["scale"] + o["offset"]
+            bad |= ~np.isfinite(out["objective.J"][:, 0]) | ~np.isfinite(out["objective.payload"][:, 0])
+        elif o is not None and "objective.J" in out:
             terms = sum(w * vout[k].reshape(n, 1) for k, w in o.get("vehicle_terms", {}).items())
             if o.get("payload"):
                 src, idx = t.phases[o["phase"]].source_of(o["name"], o["loc"])
@@ -152,11 +191,25 @@ class VehicleTrajectory(Trajectory):
         self.vehicle_spec = vehicle
         self.vehicle_evaluator = VehicleEvaluator(vehicle)
 
-    def set_objective(self, *args, vehicle_terms=None, payload_lower=None, **kwargs):
+    initial_mass = None  # the free initial mass (spec.InitialMass) of a minimum-m0 objective, or None
+
+    def set_objective(self, *args, vehicle_terms=None, payload_lower=None, study_objective=None, **kwargs):
+        """study_objective: the study's Objective (default: the vehicle study's minimum-m0 objective, if any);
+        with `initial_mass`, J = the free m0 and the payload (its `payload_mass` minus `payload_terms`) a
+        constraint, >= payload_lower or == payload_equals; the other arguments are then not used."""
         super().set_objective(*args, **kwargs)
-        self.objective_spec["vehicle_terms"] = dict(vehicle_terms or {})
-        self.objective_spec["payload"] = bool(vehicle_terms)
-        self.objective_spec["payload_lower"] = payload_lower
+        o = self.objective_spec
+        o["vehicle_terms"] = dict(vehicle_terms or {})
+        o["payload"] = bool(vehicle_terms)
+        o["payload_lower"] = payload_lower
+        if study_objective is None:
+            study_objective = self.vehicle_spec.m0_objective
+        self.initial_mass = getattr(study_objective, "initial_mass", None)
+        if self.initial_mass is not None:
+            so = study_objective
+            o.update(vehicle_terms={}, payload=True, payload_mass=so.payload_mass,
+                     payload_terms=dict(so.payload_terms), payload_lower=so.payload_lower,
+                     payload_equals=so.payload_equals, payload_ref=so.payload_ref)
 
     def parameter_units(self) -> dict:
         return self.vehicle_spec.feed_units
@@ -177,12 +230,48 @@ class VehicleTrajectory(Trajectory):
                                     alias=f"bounds:vehicle:{d.name}")
             else:
                 self.add_design_var(name, lower=d.lower, upper=d.upper, ref=d.ref)
+        im = self.initial_mass
+        if im is not None:
+            self._setup_initial_mass(im)
         super().setup()
         for p, src in vs.feeds.items():
             self.connect(src, f"parameters:{p}")
+        if im is not None:
+            self._connect_initial_mass(im)
+
+    def _setup_initial_mass(self, im):
+        """The free m0: a design variable of its own (before the phases), the first segment's state free."""
+        ivc = self.add_subsystem("initial_state", om.IndepVarComp())
+        ivc.add_output(im.state, val=im.start, units=im.units)
+        name = f"initial_state.{im.state}"
+        if self.bounds_as_constraints:
+            self.add_design_var(name, ref=im.ref)
+            self.add_constraint(name, lower=im.lower, upper=im.upper, ref=im.ref, linear=True,
+                                alias=f"bounds:initial_state:{im.state}")
+        else:
+            self.add_design_var(name, lower=im.lower, upper=im.upper, ref=im.ref)
+        st = next(s for s in self.phases[im.phase].spec.states if s.name == im.state)
+        # multiple shooting: the first segment's initial state is an NLP variable tied to m0 by a linear
+        # equality; single shooting: the state is the phase's input, fed from m0 (so it stays fixed there)
+        st.fix_initial = self.transcription == "single"
+
+    def _connect_initial_mass(self, im):
+        name = f"initial_state.{im.state}"
+        if self.transcription == "single":
+            self.connect(name, f"{im.phase}.initial_states:{im.state}")
+            return
+        from mdo.transcription.trajectory import LinkageComp
+
+        self.add_subsystem("initial_state_link", LinkageComp(links=[(im.state, im.units)]))
+        self.connect(name, f"initial_state_link.{im.state}:a")
+        self.connect(f"{im.phase}.design.states:{im.state}", f"initial_state_link.{im.state}:b", src_indices=[0])
+        st = next(s for s in self.phases[im.phase].spec.states if s.name == im.state)
+        self.add_constraint(f"initial_state_link.{im.state}", equals=0.0, ref=st.defect_ref or st.ref, linear=True)
 
     def _add_objective(self):
         o = self.objective_spec
+        if self.initial_mass is not None:
+            return self._add_m0_objective()
         if o is None or not o.get("vehicle_terms"):
             return super()._add_objective()
         ph = self.phases[o["phase"]]
@@ -203,6 +292,26 @@ class VehicleTrajectory(Trajectory):
         if o["payload"] and o.get("payload_lower") is not None:
             self.add_constraint("objective.payload", lower=o["payload_lower"], ref=o["ref"])
 
+    def _add_m0_objective(self):
+        """J = m0 (scale * m0 + offset); payload = final mass - the vehicle terms, a constraint."""
+        o, im, vs = self.objective_spec, self.initial_mass, self.vehicle_spec
+        terms = [(k, float(w), vs.outputs[k]) for k, w in o["payload_terms"].items()]
+        self.add_subsystem("objective", VehicleObjectiveComp(
+            phases=[(n, p.spec.num_segments) for n, p in self.phases.items()], scale=o["scale"],
+            offset=o["offset"], time_weight=o["time_weight"], units=im.units, has_value=True, terms=terms,
+            payload=True, payload_mass=True))
+        for n in self.phases:
+            self.connect(f"{n}.design.t_duration", f"objective.{n}:t_duration")
+        self.connect(f"initial_state.{im.state}", "objective.value")
+        pp, ps = o["payload_mass"]
+        self.connect(f"{pp}.propagate.x_final:{ps}", "objective.payload_mass",
+                     src_indices=[self.phases[pp].spec.num_segments - 1])
+        for k, _, _ in terms:
+            self.connect(f"vehicle.{k}", f"objective.vehicle:{k}")
+        self.add_objective("objective.J", ref=o["ref"])
+        self.add_constraint("objective.payload", lower=o["payload_lower"], equals=o["payload_equals"],
+                            ref=o["payload_ref"])
+
     @property
     def batch(self):
         if getattr(self, "_batch", None) is None or self._batch_setup_id != id(self._problem_meta):
@@ -222,6 +331,14 @@ class VehicleTrajectory(Trajectory):
         for name, v in (guess.get("design") or {}).items():
             if name in self.vehicle_spec.inputs:
                 prob.set_val(f"{pre}vehicle_inputs.{name}", v)
+        im = self.initial_mass
+        if im is not None:  # the free m0 is the guess's initial state (its first segment's, in multiple shooting)
+            init = guess.get("initial") or {}
+            if im.state in init:
+                m0 = init[im.state]
+            else:
+                m0 = np.ravel(guess["phases"][im.phase]["states"][im.state])[0]
+            prob.set_val(f"{pre}initial_state.{im.state}", float(m0))
 
     def guess_parameters(self, guess: dict) -> dict:
         """The guess's parameters with the fed ones computed from its design (the study's inputs elsewhere)."""

@@ -21,7 +21,7 @@ from __future__ import annotations
 import difflib
 
 from mdo.study.ode_meta import import_ode
-from mdo.study.spec import DesignVariable, Objective, VehicleStudy
+from mdo.study.spec import DesignVariable, InitialMass, Objective, VehicleStudy
 from mdo.study.yamlio import Section, quantity, text
 
 _META: dict = {}
@@ -132,9 +132,12 @@ def connect_feeds(vs: VehicleStudy | None, phases, metas) -> None:
                 vs.feed_units[p] = metas[pn].inputs[p]
 
 
-def read_payload_objective(sec: Section, phases, vs: VehicleStudy | None) -> Objective:
+def read_payload_objective(sec: Section, phases, vs: VehicleStudy | None, initial: dict | None = None,
+                           initial_sec: Section | None = None) -> Objective:
     """objective: {payload: {mass: phase.state, minus: vehicle output, lower: q}, label, ref}: maximise the
-    final mass minus the dry mass of the design, J = -(mass - minus)."""
+    final mass minus the dry mass of the design, J = -(mass - minus). With `initial_mass: {state, lower, upper,
+    ref}` instead: minimise the first phase's initial mass, free in its bounds, for a required payload
+    (payload.lower or payload.equals), J = m0."""
     psec = sec.sub("payload")
     for k in ("phase", "name", "scale", "offset", "time_weight", "loc"):
         if sec.has(k):
@@ -162,6 +165,32 @@ def read_payload_objective(sec: Section, phases, vs: VehicleStudy | None) -> Obj
         raise psec.error("minus", f"the payload is {pn}.{state} ({st.units}) minus {minus} "
                                   f"({vs.outputs[minus]}): the same units expected")
     lower = psec.take("lower", quantity(st.units), None)
+    equals = psec.take("equals", quantity(st.units), None)
+    if lower is not None and equals is not None:
+        raise psec.error("lower", "lower and equals exclude each other (a payload of at least `lower`, or "
+                                   "exactly `equals`)")
+    free = sec.has("initial_mass") and sec.data["initial_mass"] is not None
+    if equals is not None and not free:
+        raise psec.error("equals", "a fixed payload is the constraint of a minimum-m0 objective, and the initial "
+                                   "mass is fixed here: objective.initial_mass {state, lower, upper} (m0 free, "
+                                   "with its bounds) expected with it; at a fixed m0 the payload is maximised "
+                                   "(lower: 0 kg is the burnout bound)")
+    if free:
+        if lower is None and equals is None:
+            raise psec.error(None, "minimising the initial mass needs the payload it must carry: "
+                                   "objective.payload.lower (at least) or .equals (exactly) expected")
+        preq = psec.take("ref", quantity(st.units, 0.0, strict_lower=True), None)
+        psec.done()
+        im = _initial_mass(sec.sub("initial_mass"), phases, initial or {}, initial_sec)
+        ref = sec.take("ref", quantity(im.units, 0.0, strict_lower=True), 1.0)
+        label = sec.take("label", text(), "initial mass")
+        sec.done()
+        obj = Objective(im.phase, im.state, "initial", 1.0, 0.0, ref, label, im.units, 0.0,
+                        payload_lower=lower, report_sign=1.0, initial_mass=im, payload_mass=(pn, state),
+                        payload_terms={minus: 1.0}, payload_equals=equals,
+                        payload_ref=preq if preq is not None else ref)
+        vs.m0_objective = obj  # what the vehicle's Trajectory builds (mdo.study.codesign)
+        return obj
     psec.done()
     ref = sec.take("ref", quantity(st.units, 0.0, strict_lower=True), 1.0)
     label = sec.take("label", text(), "payload")
@@ -169,3 +198,36 @@ def read_payload_objective(sec: Section, phases, vs: VehicleStudy | None) -> Obj
     return Objective(pn, state, "final", -1.0, 0.0, ref, label, st.units, 0.0, vehicle_terms={minus: 1.0},
                      payload_lower=lower, report_sign=-1.0)
 
+
+def _initial_mass(isec: Section, phases, initial: dict, initial_sec: Section | None) -> InitialMass:
+    """objective.initial_mass: {state (default m), lower, upper, ref}: the first phase's initial state, free."""
+    first = next(iter(phases))
+    state = isec.take("state", text(), "m")
+    st = next((s for s in phases[first].states if s.name == state), None)
+    if st is None:
+        names = [s.name for s in phases[first].states]
+        raise isec.error("state", f"{state!r} is not a state of the first phase {first!r} (its states: "
+                                  f"{', '.join(names)})" + _near(state, names))
+    units = st.units
+    u = f" {units}" if units else ""
+    for k in ("lower", "upper"):
+        if not isec.has(k) or isec.data[k] is None:
+            raise isec.error(k, f"the free initial mass needs bounds: {k} ({units or 'no units'}) expected")
+    lo = isec.take("lower", quantity(units))
+    hi = isec.take("upper", quantity(units))
+    if not lo < hi:
+        raise isec.error("upper", f"lower < upper expected, found lower {lo:g}{u}, upper {hi:g}{u}")
+    for k, v in (("lower", lo), ("upper", hi)):
+        if (st.lower is not None and v < st.lower) or (st.upper is not None and v > st.upper):
+            raise isec.error(k, f"the bounds of the initial mass lie within the bounds of state {state!r} of "
+                                f"phase {first!r}, [{st.lower:g}, {st.upper:g}]{u}; found {k} {v:g}{u}")
+    ref = isec.take("ref", quantity(units, 0.0, strict_lower=True), hi - lo)
+    isec.done()
+    start = initial.get(state)
+    if start is not None and not lo <= start <= hi:
+        err = (initial_sec or isec).error(state if initial_sec is not None else None,
+                                          f"the initial value of {state!r}, {start:g}{u}, is the free initial "
+                                          f"mass's start and lies outside its bounds [{lo:g}, {hi:g}]{u} "
+                                          f"(objective.initial_mass)")
+        raise err
+    return InitialMass(first, state, units, lo, hi, ref, float(start if start is not None else 0.5 * (lo + hi)))

@@ -36,6 +36,32 @@ def refined_objective(study: Study, report, nlp_value: float, solution: dict | N
     return float(nlp_value)
 
 
+def payload_figures(study: Study, prob, report, solution: dict, reasons: list) -> dict:
+    """A co-design solution's payload, NLP and refined ({} without a payload); a required payload (lower,
+    equals) the refined trajectory misses by more than certification.max_violation (relative to the larger of
+    the requirement and the payload's driver scale) is one more reason it is not certified."""
+    o = study.objective
+    if not o.has_payload:
+        return {}
+    out = {"payload_nlp": float(np.ravel(prob.get_val("objective.payload"))[0]),
+           "payload_refined": o.payload_of(report.final_state, solution.get("vehicle", {}))}
+    p = out["payload_refined"]
+    tol = study.certification.max_violation
+    for kind, bound in (("lower", o.payload_lower), ("equals", o.payload_equals)):
+        if bound is None:
+            continue
+        scale = max(abs(bound), o.payload_ref or o.ref)
+        op = ">=" if kind == "lower" else "=="
+        if p is None or not np.isfinite(p):
+            reasons.append(f"no refined payload to hold the required {op} {bound:g} {o.units or ''}")
+            continue
+        miss = (bound - p) if kind == "lower" else abs(p - bound)
+        if miss > tol * scale:
+            reasons.append(f"refined payload {p:.6g} {o.units or ''} misses the required {op} {bound:g} by "
+                           f"{miss:.3g} (tolerance {tol * scale:.3g})")
+    return out
+
+
 def nlp_path(prob, traj) -> dict:
     """The NLP's own trajectory at its path points: {"time", "phase", "segment", states, controls, ODE outputs}
     (time from the start of the first phase)."""
@@ -102,13 +128,14 @@ def solve_round(study: Study, prob, traj, start: dict, label: str = "solve") -> 
     report = refine(traj, sol, method=cert.method, rtol=cert.rtol)
     _drop_unchecked_bounds(study, traj, report)
     reasons = certify(report, cert.final_tolerances, cert.max_violation)
+    payload = payload_figures(study, prob, report, sol, reasons)
     if not res.success:
         reasons = ["the NLP did not converge: " + str(getattr(res, "exit_status", "") or "")] + reasons
     return {"success": bool(res.success), "objective_nlp": J, "objective_refined": refined_objective(study, report, J, sol),
             "model_evals": int(getattr(res, "model_evals", 0) or 0),
             "deriv_evals": int(getattr(res, "deriv_evals", 0) or 0), "nlp_s": t_nlp,
             "final_errors": {f"{ph}.{name}": float(err) for ph, name, _, _, err in report.final_errors},
-            "max_violation": float(report.max_relative_violation), "reasons": reasons,
+            "max_violation": float(report.max_relative_violation), "reasons": reasons, **payload,
             "solution": sol, "_report": report, "_traj": traj, "_nlp_path": path}
 
 

@@ -304,6 +304,8 @@ def table_md(summary: dict) -> str:
                   + f"; {st['evaluations']} evaluations, {st['wall_s']:.0f} s of run time", ""]
     b = summary.get("best")
     if b:
+        pay = "" if b.get("payload_refined") is None or sign < 0 else \
+            f"; payload {b['payload_refined']:.1f} {units}"  # the payload constraint of a minimum-m0 study
         lines.append(f"Best certified solution: {sign * b['objective_refined']:.1f} {units} ({b['strategy']} run "
-                     f"{b['run']}, {b['label']})")
+                     f"{b['run']}, {b['label']}){pay}")
     return "\n".join(lines) + "\n"

@@ -76,7 +76,13 @@ def _study(root: Section, path: str) -> Study:
     links = _links(root, phases)
     bac = root.take("bounds_as_constraints", boolean, True)
     osec = root.sub("objective", required=True)
-    objective = read_payload_objective(osec, phases, vs) if osec.has("payload") else _objective(osec, phases, metas)
+    if osec.has("payload"):
+        objective = read_payload_objective(osec, phases, vs, initial, root.sub("initial"))
+    elif osec.data.get("initial_mass") is not None:
+        raise osec.error("initial_mass", "a free initial mass is minimised for a required payload: "
+                                         "objective.payload {mass, minus, lower or equals} expected with it")
+    else:
+        objective = _objective(osec, phases, metas)
     heuristic = _heuristic(root.sub("heuristic"), phases, metas) if root.has("heuristic") else None
     aidea = _aidea(root.sub("aidea")) if root.has("aidea") else None
     random = _random(root.sub("random")) if root.has("random") else None

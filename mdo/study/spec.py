@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 
 @dataclass
 class VarBounds:
@@ -133,6 +135,19 @@ class DesignVariable:
 
 
 @dataclass
+class InitialMass:
+    """The free initial mass of a minimum-m0 objective: the first phase's initial `state`, a design variable
+    in [lower, upper] (the state's units) starting at the study's initial value `start`."""
+    phase: str
+    state: str
+    units: str | None
+    lower: float
+    upper: float
+    ref: float
+    start: float
+
+
+@dataclass
 class VehicleStudy:
     """The `vehicle: group:` of a study: the group (imported from `group`), its options and design variables,
     and where its variables go. `inputs`: {vehicle-group input: (value, units)} (design variables at their
@@ -146,6 +161,9 @@ class VehicleStudy:
     design_variables: list[DesignVariable]
     feeds: dict[str, str]
     feed_units: dict[str, str | None] = field(default_factory=dict)  # each fed parameter's (the ODE's) units
+    # the study's minimum-m0 objective (an Objective with initial_mass), which the vehicle's Trajectory builds
+    # (mdo.study.codesign: the free m0 and the payload constraint), or None
+    m0_objective: Any = None
 
 
 @dataclass
@@ -165,6 +183,30 @@ class Objective:
     # the sign turning J into what tables and figures report under `label`: -1 for a maximised quantity (the
     # payload, J = -payload), so that 7.8 t of payload reads 7817.5 kg, not -7817.5 kg
     report_sign: float = 1.0
+    # minimise m0 for a required payload (docs/study-format.md, "Minimum m0 for a fixed payload"): J is the free
+    # initial mass, and the payload (`payload_mass` at the end of its phase minus the weighted vehicle outputs
+    # `payload_terms`) is a constraint, >= payload_lower or == payload_equals, with the driver scale payload_ref
+    initial_mass: InitialMass | None = None
+    payload_mass: tuple[str, str] | None = None  # (phase, state)
+    payload_terms: dict[str, float] = field(default_factory=dict)
+    payload_equals: float | None = None
+    payload_ref: float | None = None
+
+    @property
+    def has_payload(self) -> bool:
+        """Is there a payload output (objective or constraint)?"""
+        return bool(self.vehicle_terms) or self.payload_mass is not None
+
+    def payload_of(self, final_state: dict, vehicle: dict) -> float | None:
+        """The payload of a flown solution: {phase: {state: final value}} and the vehicle's outputs."""
+        pm = self.payload_mass or ((self.phase, self.name) if self.vehicle_terms else None)
+        if pm is None:
+            return None
+        terms = self.payload_terms if self.payload_mass is not None else self.vehicle_terms
+        m = final_state.get(pm[0], {}).get(pm[1])
+        if m is None:
+            return None
+        return float(m - sum(w * float(np.ravel(vehicle[k])[0]) for k, w in terms.items()))
 
     def reported(self, j):
         return None if j is None else self.report_sign * j
