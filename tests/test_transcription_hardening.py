@@ -43,3 +43,24 @@ def test_the_batch_path_fails_candidates_with_non_positive_durations(mode):
     assert np.all(np.isnan(J[[1, 2, 4]]))
     pen = traj.penalty(dv)
     assert np.all(pen[[1, 2, 4]] == FAIL_PENALTY) and np.all(pen[[0, 3]] < FAIL_PENALTY)
+
+
+def test_validity_checks_act_in_the_multiple_shooting_nlp_path():
+    """Issue #12 found the validity checks (the model's domain) acting in the batch path only. They act
+    in run_model in multiple shooting too: a segment that leaves the domain is stopped at its edge
+    (the path stays inside it), the time not flown is reported, the defect after it shows the stop,
+    and the derivatives there are finite."""
+    from test_graded_fitness import _falling_bead, _hand_unflown
+    p, traj = _falling_bead("multiple")
+    theta, dt = 0.3, 0.5
+    p.set_val("p0.design.controls:theta", np.full((2, 3), theta))
+    p.set_val("p0.design.t_duration", [dt, dt])
+    p.run_model()
+    un1, k = _hand_unflown(theta, dt)
+    assert 0 < k < 8  # stopped inside segment 1
+    assert p.get_val("p0.propagate.t_unflown")[0] == pytest.approx(un1, abs=1e-12)
+    assert np.all(p.get_val("p0.propagate.path:states:v") <= 3.0)
+    assert p.get_val("p0.propagate.x_final:v")[0] <= 3.0
+    assert abs(p.get_val("p0.continuity.defects:v")[0]) > 0.1  # segment 2's guessed start (v = 0) is not the stop
+    J = p.compute_totals()
+    assert all(np.all(np.isfinite(v)) for v in J.values())
