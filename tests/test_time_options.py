@@ -299,11 +299,11 @@ class Clock(om.ExplicitComponent):
         outputs["xdot"] = inputs["time"]
 
 
-def _clock_traj(p1_options, p0_options=None):
-    traj = Trajectory()
+def _clock_traj(p1_options, p0_options=None, mode="multiple", derivatives="fd"):
+    traj = Trajectory(transcription=mode)
     for name in ("p0", "p1"):
         ph = traj.add_phase(name, Phase(Clock, num_segments=1, num_control_nodes=2, steps_per_segment=2,
-                                        method="rk4"))
+                                        method="rk4", derivatives=derivatives))
         ph.add_state("x", fix_initial=name == "p0")
         ph.set_segment_duration_bounds(0.5, 2.0)
     traj.link_phases(phases=["p0", "p1"])
@@ -314,36 +314,109 @@ def _clock_traj(p1_options, p0_options=None):
     return traj
 
 
-def test_a_time_dependent_ode_after_a_link_needs_a_fixed_initial_time():
-    with pytest.raises(InputError, match=r"phase 'p1' follows 'p0' and its ODE reads 'time'.*fix_initial=True"):
-        _problem(_clock_traj(dict(duration_bounds=(0.5, 2.0))), driver=False)
-    with pytest.raises(InputError, match=r"phase 'p0': a free initial time .* 'time' input"):
-        _problem(_clock_traj(dict(fix_initial=True, initial_val=1.0), dict(fix_initial=False)), driver=False)
-    # fixed: the ODE's time in p1 starts at 1 s and p0 is held to end there
+@pytest.mark.parametrize("mode", ["multiple", "single"])
+def test_a_phase_after_a_link_feeds_its_start_to_the_odes_time(mode):
+    """x' = time in both phases; p0 starts at 0.5 s. p1's 'time' starts where p0 ends (1.5 s), so over p1
+    x grows by ((t0 + d0 + d1)^2 - (t0 + d0)^2) / 2, exactly under RK4; the batch path agrees."""
+    traj = _clock_traj(dict(duration_bounds=(0.5, 4.0)), dict(initial_val=0.5), mode=mode)
+    p = _problem(traj, driver=False)
+    p.final_setup()
+    p.set_val("p0.design.t_duration", [1.0])
+    p.set_val("p1.design.t_duration", [2.0])
+    if mode == "multiple":
+        p.set_val("p1.design.states:x", [0.25])
+    p.run_model()
+    x1 = p.get_val("p1.design.states:x" if mode == "multiple" else "p1.propagate.states:x")[0]
+    assert p.get_val("p1.propagate.x_final:x")[0] - x1 == pytest.approx((3.5 ** 2 - 1.5 ** 2) / 2, rel=1e-13)
+    assert p.get_val("p0.propagate.x_final:x")[0] == pytest.approx((1.5 ** 2 - 0.5 ** 2) / 2, rel=1e-13)
+    np.testing.assert_allclose(p.get_val("p1.propagate.path:time")[[0, -1]], [1.5, 3.5], rtol=1e-15)
+    dvs = p.driver.get_design_var_values(driver_scaling=False)
+    n = 4
+    batch = {k: np.asarray(v).ravel()[None].repeat(n, axis=0) for k, v in dvs.items()}
+    batch["p0.design.t_duration"] = np.array([[0.6], [1.0], [1.7], [2.0]])
+    res, _ = traj.batch.evaluate_sources(batch)
+    for i in range(n):
+        p.set_val("p0.design.t_duration", batch["p0.design.t_duration"][i])
+        p.run_model()
+        for k in ("p1.propagate.x_final:x", "p1.propagate.path:time", "p0.time.t_final"):
+            np.testing.assert_allclose(res[k][i], np.ravel(p.get_val(k)), rtol=1e-14)
+
+
+@pytest.mark.parametrize("mode, derivatives", [("multiple", "fd"), ("multiple", "exact"), ("single", "fd")])
+def test_derivatives_through_a_fed_initial_time_are_the_analytic_ones(mode, derivatives):
+    """x' = time: over a phase from ti for d, x grows by ((ti + d)^2 - ti^2) / 2, so its final value moves
+    with p0's free initial time by d0 (in p0) and by d1 through p1's start (in p1, multiple shooting);
+    p1's start moves with p0's duration, which moves p1's growth by d1."""
+    traj = _clock_traj(dict(duration_bounds=(0.5, 4.0)), dict(fix_initial=False, initial_bounds=(0.0, 2.0)),
+                       mode=mode, derivatives=derivatives)
+    p = _problem(traj, driver=False)
+    p.final_setup()
+    d0, d1 = 1.0, 2.0
+    p.set_val("p0.design.t_initial", 0.5)
+    p.set_val("p0.design.t_duration", [d0])
+    p.set_val("p1.design.t_duration", [d1])
+    p.run_model()
+    J = p.compute_totals(of=["p0.propagate.x_final:x", "p1.propagate.x_final:x"],
+                         wrt=["p0.design.t_initial", "p0.design.t_duration", "p1.design.t_duration"])
+    ti, T0, T1 = 0.5, 1.5, 3.5
+    assert J["p0.propagate.x_final:x", "p0.design.t_initial"][0, 0] == pytest.approx(d0, rel=1e-7)
+    assert J["p0.propagate.x_final:x", "p0.design.t_duration"][0, 0] == pytest.approx(ti + d0, rel=1e-7)
+    assert J["p1.propagate.x_final:x", "p1.design.t_duration"][0, 0] == pytest.approx(T1, rel=1e-7)
+    # p1 after p0: in multiple shooting p1's start state is its own variable, so p0 acts through the
+    # time alone (d1 per second); in single shooting through p0's end state too (+ ti + d0 per second
+    # of p0's duration, + d0 per second of its start)
+    own = mode == "single"
+    assert J["p1.propagate.x_final:x", "p0.design.t_duration"][0, 0] == pytest.approx(d1 + (T0 if own else 0),
+                                                                                      rel=1e-7)
+    assert J["p1.propagate.x_final:x", "p0.design.t_initial"][0, 0] == pytest.approx(d1 + (d0 if own else 0),
+                                                                                    rel=1e-7)
+
+
+def test_histories_refinement_and_the_heuristic_see_the_fed_time():
+    """The guess of one mode mapped to the other, its adaptive re-propagation and the heuristic fly
+    p1 from p0's end: zero defects, and the heuristic's p1 growth is the exact one."""
+    from mdo.transcription.guess import get_guess, single_to_multiple
+    from mdo.transcription.heuristic import PhaseLaw, heuristic_guess
+    from mdo.transcription.refine import refine
+    traj = _clock_traj(dict(duration_bounds=(0.5, 4.0)), dict(initial_val=0.5))
+    p = _problem(traj, driver=False)
+    p.final_setup()
+    g = {"initial": {"x": 0.0}, "parameters": {},
+         "phases": {"p0": {"controls": {}, "t_duration": np.array([1.0])},
+                    "p1": {"controls": {}, "t_duration": np.array([2.0])}}}
+    g = single_to_multiple(traj, g)
+    assert g["phases"]["p1"]["states"]["x"][0] == pytest.approx((1.5 ** 2 - 0.5 ** 2) / 2, rel=1e-13)
+    rep = refine(traj, g, rtol=1e-11)
+    assert max(abs(d[3]) for d in rep.defects) < 1e-9
+    assert rep.final_state["p1"]["x"] == pytest.approx((3.5 ** 2 - 0.5 ** 2) / 2, rel=1e-9)
+    h = heuristic_guess(traj, {"p0": PhaseLaw({}, max_duration=1.0), "p1": PhaseLaw({}, max_duration=2.0)},
+                        {"x": 0.0})
+    assert h.phases[1]["x_end"][0] == pytest.approx((3.5 ** 2 - 0.5 ** 2) / 2, rel=1e-9)
+
+
+def test_bad_initial_time_options_after_a_link():
+    with pytest.raises(InputError, match=r"phase 'p1' follows 'p0'.*initial_val needs fix_initial=True"):
+        _problem(_clock_traj(dict(initial_val=1.0)), driver=False)
+    # fixed: the ODE's time in p1 starts at p0's end, held at 1 s by a constraint
     p = _problem(_clock_traj(dict(fix_initial=True, initial_val=1.0)), driver=False)
     p.final_setup()
-    p.set_val("p1.design.t_duration", [1.0])
+    assert p.model.get_constraints()["p1.initial_time"]["equals"] == 1.0
+
+
+def test_without_time_options_a_linked_phase_reading_time_starts_at_the_previous_end():
+    traj = Trajectory()
+    for name in ("p0", "p1"):
+        ph = traj.add_phase(name, Phase(Clock, num_segments=1, num_control_nodes=2, steps_per_segment=2,
+                                        method="rk4", initial_time=0.5 if name == "p0" else 0.0))
+        ph.add_state("x", fix_initial=name == "p0")
+        ph.set_segment_duration_bounds(0.5, 2.0)
+    traj.link_phases(phases=["p0", "p1"])
+    traj.set_objective("p1", "x")
+    p = _problem(traj, driver=False)
+    p.final_setup()
+    p.set_val("p0.design.t_duration", [1.0])
+    p.set_val("p1.design.t_duration", [2.0])
     p.run_model()
-    # x(2) - x(1) = (2^2 - 1^2) / 2, exact for RK4
+    assert p.get_val("p1.time.t_initial")[0] == pytest.approx(1.5)
     x1 = p.get_val("p1.design.states:x")[0]
-    assert p.get_val("p1.propagate.x_final:x")[0] - x1 == pytest.approx(1.5, rel=1e-13)
-    assert "p1.initial_time" in p.model.get_constraints()
-
-
-@pytest.mark.parametrize("mode", ["multiple", "single"])
-def test_a_guess_carries_a_free_initial_time(mode):
-    """get_guess / set_guess (the strategies' hand-over to the NLP) keep a first phase's initial time."""
-    from mdo.transcription.guess import get_guess, set_guess, single_to_multiple
-    src = _max_distance("single", True)
-    src.phases["p0"].set_time_options(fix_initial=False, initial_bounds=(-0.5, 0.5))
-    p = _problem(src, driver=False)
-    p.set_val("p0.design.t_initial", 0.375)
-    p.run_model()
-    g = get_guess(p, src)
-    assert g["phases"]["p0"]["t_initial"] == 0.375 and "t_initial" not in g["phases"]["p1"]
-    dst = _max_distance(mode, True)
-    dst.phases["p0"].set_time_options(fix_initial=False, initial_bounds=(-0.5, 0.5))
-    q = _problem(dst, driver=False)
-    set_guess(q, dst, single_to_multiple(dst, g) if mode == "multiple" else g)
-    q.run_model()
-    assert q.get_val("p1.time.t_initial")[0] == pytest.approx(0.375 + g["phases"]["p0"]["t_duration"][0])
+    assert p.get_val("p1.propagate.x_final:x")[0] - x1 == pytest.approx((3.5 ** 2 - 1.5 ** 2) / 2, rel=1e-13)

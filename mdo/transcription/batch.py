@@ -157,6 +157,10 @@ class BatchEvaluator:
             UP = np.empty((nseg, nu, P, n))
             PK = np.empty((nseg, N.npeak, P - 1, n))
             FR = np.empty((nseg, n))
+            t_init = fed = None
+            if ph.time_comp:  # set_time_options: the phase's own initial time, or the previous phase's end
+                t_init = (inp[f"{pn}.design.t_initial"] if ph.is_first else prev_t_final).reshape(n)
+                fed = t_init if ph.feeds_time else None  # the ODE's 'time' starts there, per candidate
             for lanes, pvals in groups:
                 if single:
                     if f"{pn}.initial_states:{spec.states[0].name}" in inp:
@@ -164,17 +168,19 @@ class BatchEvaluator:
                                           for s in spec.states], axis=0)
                     else:
                         xinit = prev_final[:, lanes]
-                    a, b, c, d, pk, fr = N.propagate_chain(np.ascontiguousarray(xinit), U[:, lanes],
-                                                           DT[lanes], pvals, peaks=True, flown=True)
+                    with N.fed_initial_time(None if fed is None else fed[lanes]):
+                        a, b, c, d, pk, fr = N.propagate_chain(np.ascontiguousarray(xinit), U[:, lanes],
+                                                               DT[lanes], pvals, peaks=True, flown=True)
                 else:
                     x0 = np.stack([inp[f"{pn}.design.states:{s.name}"][lanes] for s in spec.states],
                                   axis=0)  # (nx, m, nseg)
                     m = len(lanes)
-                    xf, xp, up, pk, fr = N.propagate(
-                        np.ascontiguousarray(x0.transpose(0, 2, 1).reshape(nx, nseg * m)),
-                        U[:, lanes].transpose(0, 2, 1, 3).reshape(nu, nseg * m, nc),
-                        DT[lanes].T.reshape(nseg * m), _tile_dynamic(spec, pvals, nseg), peaks=True,
-                        flown=True, t0=(np.cumsum(DT[lanes], axis=1) - DT[lanes]).T.reshape(nseg * m))
+                    with N.fed_initial_time(None if fed is None else np.tile(fed[lanes], nseg)):  # seg-major lanes
+                        xf, xp, up, pk, fr = N.propagate(
+                            np.ascontiguousarray(x0.transpose(0, 2, 1).reshape(nx, nseg * m)),
+                            U[:, lanes].transpose(0, 2, 1, 3).reshape(nu, nseg * m, nc),
+                            DT[lanes].T.reshape(nseg * m), _tile_dynamic(spec, pvals, nseg), peaks=True,
+                            flown=True, t0=(np.cumsum(DT[lanes], axis=1) - DT[lanes]).T.reshape(nseg * m))
                     fr = fr.reshape(nseg, m)
                     a = x0.transpose(2, 0, 1)
                     b = xf.reshape(nx, nseg, m).transpose(1, 0, 2)
@@ -203,7 +209,6 @@ class BatchEvaluator:
                 out[f"{pn}.propagate.{pk.output}"] = PK[:, k].transpose(2, 0, 1).reshape(n, -1)
             out[f"{pn}.design.t_duration"] = DT
             if ph.time_comp:  # set_time_options: the phase's duration and final time (timing.py)
-                t_init = inp[f"{pn}.design.t_initial"] if ph.is_first else prev_t_final
                 if ph.is_first:
                     out[f"{pn}.design.t_initial"] = t_init.reshape(n, 1)
                 out[f"{pn}.time.duration"], prev_t_final = phase_times(t_init, DT)
@@ -212,9 +217,10 @@ class BatchEvaluator:
             start = np.concatenate([np.zeros((n, 1)), np.cumsum(DT, axis=1)[:, :-1]], axis=1)
             out[f"{pn}.propagate.path:time_phase"] = (start[:, :, None] + N.path_tau[None, None, :]
                                                       * DT[:, :, None]).reshape(n, -1)
-            out[f"{pn}.propagate.path:time"] = out[f"{pn}.propagate.path:time_phase"] + spec.initial_time
+            out[f"{pn}.propagate.path:time"] = out[f"{pn}.propagate.path:time_phase"] + (
+                spec.initial_time if fed is None else fed[:, None])
             # ODE outputs at the path points, for every output the ODE has
-            ev_out = self._path_ode(N, XP, UP, pv_all, groups, n, DT)
+            ev_out = self._path_ode(N, XP, UP, pv_all, groups, n, DT, fed)
             for abs_rel, arr in ev_out.items():
                 out[f"{pn}.ode.{abs_rel}"] = arr
             for prom, meta in N.cache.get(2).output_meta.items():
@@ -266,18 +272,20 @@ class BatchEvaluator:
         return groups
 
     @staticmethod
-    def _path_ode(N, XP, UP, pv_all, groups, n, DT):
+    def _path_ode(N, XP, UP, pv_all, groups, n, DT, fed=None):
         ev_all = {}
         if len(groups) == 1:
             # every candidate in one evaluation: a copy of each output is all that is needed
             (lanes, pvals), = groups
-            N.path_outputs(XP[..., lanes], UP[..., lanes], pvals, [], DT[lanes])
+            with N.fed_initial_time(None if fed is None else fed[lanes]):
+                N.path_outputs(XP[..., lanes], UP[..., lanes], pvals, [], DT[lanes])
             ev = N.cache.get(len(lanes) * N.nseg * N.npath)
             for abs_rel in ev.abs_outputs:
                 ev_all[abs_rel] = np.array(ev.abs_output(abs_rel), dtype=float).reshape(n, -1)
             return ev_all
         for lanes, pvals in groups:
-            N.path_outputs(XP[..., lanes], UP[..., lanes], pvals, [], DT[lanes])  # leaves the outputs in the evaluator
+            with N.fed_initial_time(None if fed is None else fed[lanes]):
+                N.path_outputs(XP[..., lanes], UP[..., lanes], pvals, [], DT[lanes])  # leaves the outputs in the evaluator
             ev = N.cache.get(len(lanes) * N.nseg * N.npath)
             for abs_rel in ev.abs_outputs:
                 arr = ev_all.setdefault(abs_rel, np.empty((n, N.nseg * N.npath)))

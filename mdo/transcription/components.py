@@ -45,6 +45,9 @@ class PropagationComp(om.ExplicitComponent):
                                   "compute and keep the Jacobian for compute_partials: one batch instead "
                                   "of two per gradient point (the batch cost hardly grows with its "
                                   "width), but every line-search evaluation pays for the wide batch")
+        self.options.declare("t_initial_input", types=bool, default=False,
+                             desc="the phase's initial time is an input (t_initial, s) fed to the ODE's 'time': "
+                                  "a free initial time, or a phase that starts when the previous one ends")
         self.options.declare("derivatives", values=("fd", "exact"), default="fd",
                              desc="partials of the propagation: 'exact', forward sensitivities of the RK "
                                   "map with the ODE's own partials (multiple shooting; single shooting "
@@ -71,6 +74,9 @@ class PropagationComp(om.ExplicitComponent):
             # smooth max/min over each interval between path points (peaks.py)
             self.add_output(pk.output, shape=(nseg * (P - 1),), units=pk.units)
         self.add_input("t_duration", val=1.0, shape=(nseg,), units="s")
+        self._ti = self.options["t_initial_input"]
+        if self._ti:
+            self.add_input("t_initial", val=spec.initial_time, shape=(1,), units="s")
         for p in spec.params:
             self.add_input(f"parameters:{p.name}", val=p.val, shape=p.shape, units=p.units)
         self.add_output("path:time", shape=(nseg * P,), units="s",
@@ -169,6 +175,17 @@ class PropagationComp(om.ExplicitComponent):
         self.declare_partials("path:time", "t_duration", rows=rows, cols=cols, val=vals)
         self.declare_partials("path:time_phase", "t_duration", rows=rows, cols=cols, val=vals)
         self.declare_partials("t_unflown", "t_duration", rows=np.arange(nseg), cols=np.arange(nseg))
+        if self._ti:
+            # through the ODE's 'time' (central differences, numerics.fd_steps' scale: the durations' ref)
+            for o, (yo, dep_state) in outs.items():
+                if not dep_state:
+                    continue
+                if single:
+                    self.declare_partials(o, "t_initial")
+                else:
+                    rows, cols = _grid(nseg, yo.size, 1, shared_cols=True)
+                    self.declare_partials(o, "t_initial", rows=rows, cols=cols)
+            self.declare_partials("path:time", "t_initial", val=1.0)
 
     # -------------------------------------------------------------- helpers
     def _pvals(self, inputs):
@@ -227,7 +244,37 @@ class PropagationComp(om.ExplicitComponent):
     def _key(self, z, pv):
         return (z.tobytes(), tuple(np.asarray(pv[k]).tobytes() for k in sorted(pv)))
 
+    def _fed(self, inputs):
+        N = self.options["numerics"]
+        return N.fed_initial_time(float(inputs["t_initial"][0]) if self._ti else None)
+
     def compute(self, inputs, outputs):
+        with self._fed(inputs):
+            self._compute(inputs, outputs)
+
+    def compute_partials(self, inputs, partials):
+        with self._fed(inputs):
+            self._compute_partials(inputs, partials)
+            if self._ti:
+                self._t_initial_partials(inputs, partials)
+
+    def _t_initial_partials(self, inputs, partials):
+        N = self.options["numerics"]
+        z, pv = self._z(inputs), self._pvals(inputs)
+        single = self.options["mode"] == "single"
+        h = N.spec.fd_step * N.spec.duration_ref
+        ti = float(inputs["t_initial"][0])
+        ys = []
+        for sgn in (1.0, -1.0):
+            with N.fed_initial_time(ti + sgn * h):
+                ys.append(N.ss_eval_lanes(z[None, :], pv)[0] if single
+                          else N.ms_eval_lanes(z, pv, t0=self._starts(inputs)))
+        d = (ys[0] - ys[1]) / (2 * h)
+        for o, (yo, dep_state) in self._outs.items():
+            if dep_state:
+                partials[o, "t_initial"] = d[yo] if single else d[:, yo].ravel()
+
+    def _compute(self, inputs, outputs):
         N = self.options["numerics"]
         dt = np.asarray(inputs["t_duration"], dtype=float)
         if not np.all(dt > 0):
@@ -240,7 +287,8 @@ class PropagationComp(om.ExplicitComponent):
         single = self.options["mode"] == "single"
         self._cache = None
         y = None
-        if self.options["fd_in_compute"] and not self._derivs and not self._exact and not self._timed:
+        if self.options["fd_in_compute"] and not self._derivs and not self._exact and not self._timed \
+                and not self._ti:
             try:
                 y, J, Jp = (N.ss_jacobian if single else N.ms_jacobian)(z, pv, ())
                 self._cache = (self._key(z, pv), y, J, Jp)
@@ -267,9 +315,10 @@ class PropagationComp(om.ExplicitComponent):
         outputs["t_unflown"] = (1.0 - flown) * dt
         start = np.concatenate([[0.0], np.cumsum(dt)[:-1]])
         outputs["path:time_phase"] = (start[:, None] + N.path_tau[None, :] * dt[:, None]).ravel()
-        outputs["path:time"] = outputs["path:time_phase"] + float(getattr(N.spec, "initial_time", 0.0))
+        t_init = float(inputs["t_initial"][0]) if self._ti else float(getattr(N.spec, "initial_time", 0.0))
+        outputs["path:time"] = outputs["path:time_phase"] + t_init
 
-    def compute_partials(self, inputs, partials):
+    def _compute_partials(self, inputs, partials):
         N = self.options["numerics"]
         z = self._z(inputs)
         pv = self._pvals(inputs)

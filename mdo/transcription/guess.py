@@ -79,6 +79,8 @@ def single_to_multiple(traj, guess) -> dict:
         g["parameters"] = traj.guess_parameters(g)
     names = list(traj.phases)
     x = None
+    from mdo.transcription.timing import fed_initial_times
+    fed = fed_initial_times(traj, g)
     for i, pn in enumerate(names):
         ph = traj.phases[pn]
         N = ph.numerics
@@ -93,10 +95,12 @@ def single_to_multiple(traj, guess) -> dict:
         else:
             prev = traj.phases[names[i - 1]].spec.state_names
             x = np.array([[xprev[prev.index(s.name)]] for s in spec.states])
-        U = np.stack([np.asarray(d["controls"][c.name], dtype=float) for c in spec.controls], axis=0)[:, None]
+        U = np.stack([np.asarray(d["controls"][c.name], dtype=float) for c in spec.controls], axis=0)[:, None] \
+            if spec.controls else np.zeros((0, 1, N.nseg, N.nc))  # a phase without controls
         DT = np.asarray(d["t_duration"], dtype=float)[None, :]
         pv = N.param_values({k: v for k, v in g.get("parameters", {}).items()})
-        X0, XF, _, _ = N.propagate_chain(x, U, DT, pv)
+        with N.fed_initial_time(fed.get(pn)):  # a phase after a link: its ODE's 'time' starts there
+            X0, XF, _, _ = N.propagate_chain(x, U, DT, pv)
         d["states"] = {s.name: X0[:, j, 0].copy() for j, s in enumerate(spec.states)}
         xprev = XF[-1, :, 0]
         x = None if i + 1 == len(names) else xprev

@@ -69,9 +69,11 @@ def heuristic_guess(traj, laws: dict, initial: dict, parameters: dict | None = N
     nfev = 0
     xd = dict(initial)
     t_start = 0.0
+    prev, ends = {b: a for a, b in traj.links}, {}
     for pn in names:
         ph = traj.phases[pn]
         N = ph.numerics
+        t0_phase = ends[prev[pn]] if pn in prev else ph.spec.initial_time  # the ODE's 'time' where fed
         spec = ph.spec
         law: PhaseLaw = laws[pn]
         for c in spec.controls:
@@ -102,8 +104,9 @@ def heuristic_guess(traj, laws: dict, initial: dict, parameters: dict | None = N
 
         events = list(law.events) + (_bound_events(ph) if law.bound_events else [])
         scale = np.array([s.ref for s in spec.states])
-        res = propagate_adaptive(f, x0, (t_start, t_start + law.max_duration), method=method, rtol=rtol,
-                                 atol=rtol * scale, events=events, outputs=vals)
+        with N.fed_initial_time(t0_phase if getattr(ph, "feeds_time", False) else None):
+            res = propagate_adaptive(f, x0, (t_start, t_start + law.max_duration), method=method, rtol=rtol,
+                                     atol=rtol * scale, events=events, outputs=vals)
         nfev += res.nfev
         t_end = res.t_event if res.t_event is not None else float(res.t[-1])
         T = t_end - t_start
@@ -130,4 +133,5 @@ def heuristic_guess(traj, laws: dict, initial: dict, parameters: dict | None = N
         info.append({"phase": pn, "duration": float(dts.sum()), "event": res.event, "x_end": x_end})
         _log.info("heuristic phase %s: %.3f s, stopped by %s", pn, T, res.event or "max duration")
         t_start += float(dts.sum())
+        ends[pn] = t0_phase + float(dts.sum())
     return HeuristicResult(guess, info, nfev)

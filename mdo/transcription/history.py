@@ -1,6 +1,7 @@
 """Time histories: states, controls and ODE outputs on a fine grid, for plots and CSV."""
 from __future__ import annotations
 
+import contextlib
 import csv
 import os
 import tempfile
@@ -9,6 +10,7 @@ import numpy as np
 
 from mdo.propagation.adaptive import SingleODE, propagate_adaptive
 from mdo.transcription.controls import SegmentControls
+from mdo.transcription.timing import fed_initial_times
 
 
 #: A segment that needs more evaluations than this is reported as failed. A certified ascent segment takes
@@ -23,13 +25,20 @@ def simulate(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20, cha
     ended: what the vehicle would do); chain=False starts each segment from its
     own initial state (gives the defects). Returns a list of per-segment dicts.
     """
+    with contextlib.ExitStack() as fed_times:
+        return _simulate(traj, guess, method, rtol, points_per_segment, chain, fed_times)
+
+
+def _simulate(traj, guess, method, rtol, points_per_segment, chain, fed_times):
     out = []
     names = list(traj.phases)
     x = None
     t_phase0 = 0.0
+    fed = fed_initial_times(traj, guess)
     for pn in names:
         ph = traj.phases[pn]
         N = ph.numerics
+        fed_times.enter_context(N.fed_initial_time(fed.get(pn)))  # a phase after a link: its ODE's 'time'
         spec = ph.spec
         d = guess["phases"][pn]
         rhs1 = SingleODE(N)
@@ -76,6 +85,7 @@ def simulate(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20, cha
 def time_history(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20):
     """{"time", "phase", "segment", states..., controls..., ODE outputs...} on a fine grid."""
     segs = simulate(traj, guess, method, rtol, points_per_segment, chain=True)
+    fed = fed_initial_times(traj, guess)
     cols: dict[str, list] = {"time": [], "phase": [], "segment": []}
     done: list[int] = []
     for sg in segs:
@@ -92,7 +102,7 @@ def time_history(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20)
             ev.set_input(c.name, u[j])
         N.set_params(ev, N.param_values(guess.get("parameters")), nt)
         if N.time_inputs:
-            N.set_time(ev, sg["t"] - sg["t_phase_start"])
+            N.set_time(ev, sg["t"] - sg["t_phase_start"], fed.get(sg["phase"]))
         with np.errstate(all="ignore"):
             ev.evaluate()
         row = {"time": sg["t"], "phase": np.full(nt, sg["phase"], dtype=object),

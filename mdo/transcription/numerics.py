@@ -17,6 +17,7 @@ own initial state (in single shooting, the previous segment's end state, so from
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 
 import numpy as np
@@ -143,6 +144,9 @@ class PhaseNumerics:
         #: (name, lower, upper) of states or ODE outputs outside which a lane is stopped (the
         #: phase's validity checks; the Phase shares its list, so later checks apply too)
         self.domain_checks: list = []
+        #: a fed initial time (s) for the evaluations in progress (fed_initial_time): a number, or one per
+        #: lane; None: spec.initial_time. A phase after a link starts when the previous one ends.
+        self.t_initial = None
 
     # ------------------------------------------------------------ set-up
     def _validate(self):
@@ -244,11 +248,32 @@ class PhaseNumerics:
     def time_dependent(self) -> bool:
         return bool(self.time_inputs)
 
-    def set_time(self, ev, t_phase):
-        """Feed the ODE's time inputs: t_phase (s since the phase's start, one value per node)."""
-        t0 = float(getattr(self.spec, "initial_time", 0.0))
+    @contextlib.contextmanager
+    def fed_initial_time(self, t_initial):
+        """Evaluations inside see this phase initial time (a number, or one per lane), not spec's."""
+        prev, self.t_initial = self.t_initial, t_initial
+        try:
+            yield
+        finally:
+            self.t_initial = prev
+
+    def _nodes_t_initial(self, shape):
+        """The fed initial time per node of evaluations laid out `shape` with the lanes last (None:
+        not fed, or one number for every node)."""
+        ti = self.t_initial
+        if ti is None or np.ndim(ti) == 0:
+            return None
+        return np.broadcast_to(np.asarray(ti, dtype=float), shape).reshape(-1)
+
+    def set_time(self, ev, t_phase, t_initial=None):
+        """Feed the ODE's time inputs: t_phase (s since the phase's start, one value per node);
+        'time' is the phase's initial time plus it: t_initial (per node) if given, else the fed one
+        (fed_initial_time), else spec.initial_time."""
+        t0 = t_initial if t_initial is not None else self.t_initial
+        if t0 is None:
+            t0 = float(getattr(self.spec, "initial_time", 0.0))
         for name, fac, off in self.time_inputs:
-            t = t_phase + t0 if name == "time" and t0 != 0.0 else t_phase
+            t = t_phase + t0 if name == "time" and np.any(t0 != 0.0) else t_phase
             ev.set_input(name, t if (fac == 1.0 and off == 0.0) else (np.asarray(t) + off) * fac)
 
     def _rhs(self, nb):
@@ -467,7 +492,8 @@ class PhaseNumerics:
                 ev.set_input(c.name, np.ascontiguousarray(ud[:, j]).reshape(nn))
             self.set_params(ev, self._tiled_params(pvals, nb, D.size), nn)
             if self.time_inputs:
-                self.set_time(ev, (t0 + D.tau[:, None] * np.asarray(dt, dtype=float)[None, :]).reshape(nn))
+                self.set_time(ev, (t0 + D.tau[:, None] * np.asarray(dt, dtype=float)[None, :]).reshape(nn),
+                              self._nodes_t_initial((D.size, nb)))
             ev.evaluate()
             outputs = {n: np.asarray(ev.output(n)).reshape(D.size, nb) for n in names}
         res = []
@@ -736,7 +762,9 @@ class PhaseNumerics:
                                  key="DT")
             DT = np.asarray(DT, dtype=float).reshape(nb, nseg)
             start = np.cumsum(DT, axis=1) - DT
-            self.set_time(ev, (start[:, :, None] + self.path_tau[None, None, :] * DT[:, :, None]).reshape(nn))
+            ti = self._nodes_t_initial((nseg, P, nb))  # lanes last, then candidate-major like the nodes
+            self.set_time(ev, (start[:, :, None] + self.path_tau[None, None, :] * DT[:, :, None]).reshape(nn),
+                          None if ti is None else ti.reshape(nseg, P, nb).transpose(2, 0, 1).reshape(nn))
         with np.errstate(all="ignore"):
             ev.evaluate()
         return {n: np.array(ev.output(n)).reshape(nb, -1) for n in names}

@@ -68,6 +68,7 @@ class Phase(om.Group):
         self.validity: list[tuple[str, float | None, float | None]] = []
         self.objective_request = None  # Phase.add_objective, read by the Trajectory
         self.time_comp = False  # the Trajectory sets this before setup: a `time` subsystem (set_time_options)
+        self.feeds_time = False  # the Trajectory sets this: the initial time is an input of the propagation
 
     # -------------------------------------------------------------- user API
     def add_state(self, name, *args, units=None, rate_source=None, lower=None, upper=None, ref=1.0,
@@ -292,13 +293,16 @@ class Phase(om.Group):
             self.connect("design.t_duration", "time.t_duration")
             if self.is_first:
                 self.connect("design.t_initial", "time.t_initial")
+                if self.feeds_time:
+                    self.connect("design.t_initial", "propagate.t_initial")
 
         prop_promotes = [f"parameters:{p.name}" for p in spec.params]
         if single:
             prop_promotes += [f"initial_states:{s.name}" for s in spec.states]
         self.add_subsystem("propagate", PropagationComp(numerics=N, mode=self.mode,
                                                        fd_in_compute=self.fd_in_compute,
-                                                       derivatives=self.derivatives),
+                                                       derivatives=self.derivatives,
+                                                       t_initial_input=self.feeds_time),
                            promotes_inputs=prop_promotes)
         self.add_subsystem("ode", spec.ode_class(num_nodes=nn, **spec.ode_options))
         self.add_subsystem("continuity", ContinuityComp(numerics=N, mode=self.mode))

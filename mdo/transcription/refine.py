@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mdo.transcription.timing import fed_initial_times
 from mdo.transcription.history import simulate
 
 _log = logging.getLogger(__name__)
@@ -67,7 +68,7 @@ def certify(report: RefinementReport, final_tolerances: dict, max_violation: flo
     return reasons
 
 
-def _ode_values(ph, x, u, params, names, t=None):
+def _ode_values(ph, x, u, params, names, t=None, t_initial=None):
     N = ph.numerics
     spec = ph.spec
     nt = x.shape[1]
@@ -79,19 +80,19 @@ def _ode_values(ph, x, u, params, names, t=None):
         ev.set_input(c.name, np.ascontiguousarray(u[j]))
     N.set_params(ev, N.param_values(params), nt)
     if N.time_inputs:
-        N.set_time(ev, np.asarray(t, dtype=float).reshape(nt))  # the time since the phase's start
+        N.set_time(ev, np.asarray(t, dtype=float).reshape(nt), t_initial)  # t: since the phase's start
     with np.errstate(all="ignore"):
         ev.evaluate()
     return {n: np.asarray(ev.output(n)).ravel() for n in names}
 
 
-def _values(ph, x, u, params, name, t=None):
+def _values(ph, x, u, params, name, t=None, t_initial=None):
     spec = ph.spec
     if name in spec.state_names:
         return x[spec.state_names.index(name)]
     if name in spec.control_names:
         return u[spec.control_names.index(name)]
-    return _ode_values(ph, x, u, params, [name], t)[name]
+    return _ode_values(ph, x, u, params, [name], t, t_initial)[name]
 
 
 def refine(traj, guess, method="DOP853", rtol=1e-9, samples_per_segment=50) -> RefinementReport:
@@ -112,6 +113,7 @@ def refine(traj, guess, method="DOP853", rtol=1e-9, samples_per_segment=50) -> R
             dfc = xa - b["x_start_own"][j]
             rep.defects.append((b["phase"], b["segment"], s.name, float(dfc), float(dfc / (s.defect_ref or s.ref))))
     flown = simulate(traj, guess, method, rtol, samples_per_segment, chain=True)
+    fed = fed_initial_times(traj, guess)  # a phase after a link: its ODE's 'time' starts at the previous end
     rep.nfev += sum(s["nfev"] for s in flown)
     rep.failed += [(s["phase"], s["segment"], "flown") for s in flown if s["status"] < 0]
     for pn, ph in traj.phases.items():
@@ -127,7 +129,7 @@ def refine(traj, guess, method="DOP853", rtol=1e-9, samples_per_segment=50) -> R
         tp = np.concatenate([s["t"] for s in segs]) - segs[0]["t_phase_start"]  # since the phase's start
         for bc in spec.boundary_constraints:
             xx, uu, tt = (xe, ue, tp[-1:]) if bc.loc == "final" else (xs, us, tp[:1])
-            val = float(_values(ph, xx, uu, params, bc.name, tt)[0])
+            val = float(_values(ph, xx, uu, params, bc.name, tt, fed.get(pn))[0])
             if bc.equals is not None:
                 rep.final_errors.append((pn, f"{bc.loc}:{bc.name}", val, float(bc.equals), val - float(bc.equals)))
             else:
@@ -143,7 +145,7 @@ def refine(traj, guess, method="DOP853", rtol=1e-9, samples_per_segment=50) -> R
             checks.setdefault((pc.name, pc.lower, pc.upper), pc.ref)
         checks = [(n, lo, hi, ref) for (n, lo, hi), ref in checks.items()]
         for name, lo, hi, ref in checks:
-            v = _values(ph, x, u, params, name, tp)
+            v = _values(ph, x, u, params, name, tp, fed.get(pn))
             for kind, bnd in (("lower", lo), ("upper", hi)):
                 if bnd is None:
                     continue

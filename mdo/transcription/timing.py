@@ -38,3 +38,19 @@ def phase_times(t_initial, DT):
     """The component's rule, for a batch too: t_initial (n,), DT (n, nseg) -> duration (n, 1), t_final (n, 1)."""
     duration = np.sum(DT, axis=1, keepdims=True)
     return duration, np.reshape(t_initial, (-1, 1)) + duration
+
+
+def fed_initial_times(traj, guess) -> dict:
+    """{phase: its initial time (s)} for the phases whose ODE is fed one (Phase.feeds_time), from a
+    guess: a phase's own (the guess's "t_initial", else its initial_val), or after a link the previous
+    phase's initial time plus its duration."""
+    prev = {b: a for a, b in traj.links}
+    ends, out = {}, {}
+    for pn, ph in traj.phases.items():
+        d = guess["phases"][pn]
+        t0 = ends[prev[pn]] if pn in prev and pn in guess["phases"] and prev[pn] in ends else \
+            float(d.get("t_initial", ph.spec.initial_time))
+        ends[pn] = t0 + float(np.sum(d["t_duration"]))
+        if getattr(ph, "feeds_time", False):
+            out[pn] = t0
+    return out

@@ -211,11 +211,16 @@ class Trajectory(om.Group):
                 self.phases[a].next_phase_control_bounds[var] = (sp.lower, sp.upper)
         # set_time_options on any phase: every phase gets its `time` subsystem, and a linked phase's
         # initial time is the previous phase's final time
-        self.uses_time = any(ph.spec.time_options is not None for ph in self.phases.values())
+        # (and so does a linked phase whose ODE reads 'time': it starts when the previous one ends)
+        self.uses_time = any(ph.spec.time_options is not None for ph in self.phases.values()) or any(
+            "time" in [t[0] for t in self.phases[b].numerics.time_inputs] for b in linked_b)
         for i, (name, ph) in enumerate(self.phases.items()):
             ph.mode = self.transcription
             ph.is_first = name not in linked_b
             ph.time_comp = self.uses_time
+            # the ODE reads 'time': the phase's initial time (its own, or the previous phase's final time)
+            # is fed to it as an input
+            ph.feeds_time = self.uses_time and "time" in [t[0] for t in ph.numerics.time_inputs]
             ph.bounds_as_constraints = self.bounds_as_constraints
             ph.initial_values = dict(self.initial_values) if i == 0 else {}
             # a phase without parameters has nothing to promote (OpenMDAO rejects a pattern that
@@ -274,31 +279,22 @@ class Trajectory(om.Group):
         self._add_objective()
 
     def _link_times(self):
-        """A linked phase starts when the previous one ends; its initial-time options constrain that end."""
+        """A linked phase starts when the previous one ends (the ODE's 'time' too); its initial-time
+        options constrain that end."""
         pre = self.pathname + "." if self.pathname else ""
         prev = {b: a for a, b in self.links}
         for name, ph in self.phases.items():
             o = ph.spec.time_options
-            reads_time = "time" in [t[0] for t in ph.numerics.time_inputs]
             if name not in prev:
-                if o is not None and o.free_initial and reads_time:
-                    raise InputError(f"phase {name!r}: a free initial time (set_time_options fix_initial="
-                                     f"False or initial_bounds) is not fed to the ODE's 'time' input; fix it "
-                                     f"(fix_initial=True, initial_val=...) or read 'time_phase'",
-                                     key=f"phases.{name}.time_options.fix_initial")
                 continue
             a = prev[name]
             self.connect(f"{a}.time.t_final", f"{name}.time.t_initial")
+            if ph.feeds_time:
+                self.connect(f"{a}.time.t_final", f"{name}.propagate.t_initial")
             if o is not None and o.initial_val is not None and not o.fix_initial:
                 raise InputError(f"phase {name!r} follows {a!r}: its initial time is {a!r}'s final time; "
                                  f"initial_val needs fix_initial=True (a constraint on that final time)",
                                  key=f"phases.{name}.time_options.initial_val")
-            if reads_time and not (o is not None and o.fix_initial):
-                raise InputError(f"phase {name!r} follows {a!r} and its ODE reads 'time': its initial time "
-                                 f"({a!r}'s final time) varies with {a!r}'s durations, which the transcription "
-                                 f"does not feed to the ODE; fix it with set_time_options(fix_initial=True, "
-                                 f"initial_val=...) (a constraint on {a!r}'s final time) or read 'time_phase'",
-                                 key=f"phases.{name}.time_options.fix_initial")
             if o is not None and o.constrains_initial:
                 lo, hi = o.initial_bounds or (None, None)
                 self.add_constraint(f"{a}.time.t_final", lower=lo, upper=hi,
