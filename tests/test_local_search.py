@@ -150,3 +150,23 @@ def test_elastic_mode_minimises_the_exact_penalty_when_the_constraints_are_incom
     assert "elastic mode" in res.message
     assert res.x == pytest.approx([1.0, 0.5], abs=1e-5)
     assert res.fun == pytest.approx(11.0, abs=1e-5)
+
+
+def test_elastic_mode_keeps_the_control_continuity_rows_hard():
+    # min 0 s.t. x1 - x0 >= 1.5 (a w_beta row) and x0 - x1 == 0 (a control jump: a w_alpha row), x in
+    # [-1, 1]^2: incompatible. Relaxing both with w_alpha = 1 < w_beta = 10, the cheapest point jumps
+    # (x1 - x0 = 1.5, phi = 1.5); the continuity row held hard, x0 = x1 and phi = 10 * 1.5 = 15.
+    lay = PenaltyLayout(["path", "jump"], [slice(0, 1), slice(1, 2)], np.array([1.5, -np.inf]),
+                        np.array([np.inf, np.inf]), np.array([np.nan, 0.0]), np.array([False, True]), 1.0, 10.0)
+
+    def full(x):
+        f = np.zeros(len(x))
+        g = np.column_stack([x[:, 1] - x[:, 0], x[:, 0] - x[:, 1]])
+        return lay(f, g), f, g
+
+    x0 = np.array([0.3, -0.2])
+    res = local_search(full, x0, full(x0[None])[0][0], -np.ones(2), np.ones(2), 1000, layout=lay)
+    assert "elastic mode" in res.message
+    # (the best point seen may be a gradient-stencil point, a few steps of 6e-6 off the solution)
+    assert abs(res.x[0] - res.x[1]) < 1e-4
+    assert res.fun == pytest.approx(15.0, abs=1e-3)

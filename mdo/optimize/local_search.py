@@ -284,10 +284,17 @@ def _slsqp_elastic(counted: _Counted, layout, x0, lower, upper, ftol, at, jacobi
     minimises the penalty with the gradient information of the constraints: the elastic mode of SQP
     codes (as in SNOPT) for starts where the linearised constraints cannot be met. The slacks' derivatives
     are exact; the stencil is over x alone, so it costs what the plain problem's does.
+
+    The control-continuity equalities (the layout's w_alpha rows: control jumps and control links) stay
+    hard, as SNOPT keeps linear constraints out of its elastic mode: they are linear in the control nodes
+    and can always be met inside the bounds. Relaxed, the search trades them for the other violations
+    (a 25 deg jump in alpha for a few m/s of final speed on the ascent) and ends far from any feasible
+    point.
     """
     d = x0.size
     eq = layout.is_equality
-    rows = np.flatnonzero(eq | np.isfinite(layout.lower) | np.isfinite(layout.upper))
+    hard_r = np.flatnonzero(eq & layout.continuity)
+    rows = np.flatnonzero((eq | np.isfinite(layout.lower) | np.isfinite(layout.upper)) & ~(eq & layout.continuity))
     m = rows.size
     w = layout.weights[rows]
     lo_r = rows[~eq[rows] & np.isfinite(layout.lower[rows])]
@@ -306,6 +313,14 @@ def _slsqp_elastic(counted: _Counted, layout, x0, lower, upper, ftol, at, jacobi
         g = at(x)["shown_g"]
         return np.concatenate([g[lo_r] - layout.lower[lo_r] + t[slack_lo], layout.upper[hi_r] - g[hi_r] + t[slack_hi],
                                g[eq_r] - layout.equals[eq_r] + t[slack_eq], layout.equals[eq_r] - g[eq_r] + t[slack_eq]])
+
+    def cons_hard(z):
+        x, _ = split(z)
+        return at(x)["shown_g"][hard_r] - layout.equals[hard_r]
+
+    def cons_hard_jac(z):
+        x, _ = split(z)
+        return np.hstack([jacobians(x)["dg"][:, hard_r].T, np.zeros((hard_r.size, m))])
 
     def cons_jac(z):
         x, _ = split(z)
@@ -335,7 +350,8 @@ def _slsqp_elastic(counted: _Counted, layout, x0, lower, upper, ftol, at, jacobi
     t0 = np.where(np.isfinite(t0), t0, 0.0)
     bounds = list(zip(lower, upper)) + [(0.0, None)] * m
     res = minimize(fun, np.concatenate([x0, t0]), jac=grad, method="SLSQP", bounds=bounds,
-                   constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+                   constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}] +
+                   ([{"type": "eq", "fun": cons_hard, "jac": cons_hard_jac}] if hard_r.size else []),
                    options={"ftol": ftol, "maxiter": 100 * max(d, 10)})
     return str(res.message)
 
