@@ -7,7 +7,6 @@ m0, the tables reporting m0 and the payload; and (slow) a solve from the heurist
 the dual problem: the payload maximised at m0 fixed to the optimum is the required payload."""
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -49,6 +48,10 @@ def test_m0_study_reads_the_free_initial_mass_and_the_payload_constraint():
     assert o.payload_mass == ("rocket", "m") and o.payload_terms == {"m_dry": 1.0} and o.vehicle_terms == {}
     assert o.payload_equals == 1000.0 and o.payload_lower is None and o.payload_ref == 1000.0
     assert st.vehicle.m0_objective is o
+    from mdo.study.describe import describe  # what `mdo check` prints
+
+    assert ("airbreathing.initial.m free in [150000, 260000] kg; payload rocket.final.m - 1 * vehicle.m_dry == "
+            "1000 kg") in describe(st)
     # the payload of a flown solution: final mass minus the design's dry mass
     assert o.payload_of({"rocket": {"m": 41000.0}}, {"m_dry": np.array([39500.0])}) == 1500.0
     # the studies it is built on keep a fixed m0
@@ -250,6 +253,40 @@ def test_a_random_point_keeps_its_own_m0():
     prob.run_model()
     assert prob.get_val(M0_DV)[0] == m0 and prob.get_val("initial_state_link.m")[0] == 0.0
     assert prob.get_val("objective.J")[0] == m0
+
+
+def test_each_guess_records_the_m0_of_its_own_point():
+    """A strategy that reads several points off one problem (AIDEA's clusters) gets each point's m0: the guess
+    records it when it is taken, so a later point does not overwrite it."""
+    from mdo.study.strategies import study_initial
+    from mdo.transcription.guess import get_guess
+
+    st = load(str(M0))
+    prob, traj = st.build("single", driver=False)
+    prob.set_val(M0_DV, 190e3)
+    first = get_guess(prob, traj)
+    prob.set_val(M0_DV, 230e3)
+    second = get_guess(prob, traj)
+    assert first["free_initial"] == {"m": 190e3} and second["free_initial"] == {"m": 230e3}
+    assert study_initial(st, first) == dict(st.initial, m=190e3)
+    assert "free_initial" not in get_guess(*load(str(CODESIGN)).build("single", driver=False))
+
+
+def test_an_aidea_run_searches_m0_and_hands_each_cluster_its_own():
+    from mdo.study import strategies
+    from mdo.transcription.guess import set_guess
+
+    st = load(str(M0))
+    st.aidea.max_evals, st.aidea.n_c = 200, 2
+    fg = strategies.aidea_run(st, seed=5, progress=False)
+    assert fg.guesses
+    prob, traj = st.build("single", driver=False)
+    for g in fg.guesses:
+        m0 = g["initial"]["m"]
+        assert m0 == g["free_initial"]["m"] and 150e3 <= m0 <= 260e3 and m0 != 247e3
+        set_guess(prob, traj, g)
+        prob.run_model()
+        assert prob.get_val("airbreathing.propagate.path:states:m")[0] == m0 and prob.get_val("objective.J")[0] == m0
 
 
 def test_tables_report_m0_and_the_payload():

@@ -323,9 +323,13 @@ class VehicleTrajectory(Trajectory):
     def guess_extra(self, prob, pre: str) -> dict:
         """The design variables and the vehicle's outputs at the problem's point, for a guess dict."""
         vs = self.vehicle_spec
-        return {"design": {d.name: np.array(prob.get_val(f"{pre}vehicle_inputs.{d.name}"))
-                           for d in vs.design_variables},
-                "vehicle": {k: np.array(prob.get_val(f"{pre}vehicle.{k}")) for k in vs.outputs}}
+        out = {"design": {d.name: np.array(prob.get_val(f"{pre}vehicle_inputs.{d.name}"))
+                          for d in vs.design_variables},
+               "vehicle": {k: np.array(prob.get_val(f"{pre}vehicle.{k}")) for k in vs.outputs}}
+        im = self.initial_mass
+        if im is not None:  # the free m0 at this point (the strategies make it the guess's initial state)
+            out["free_initial"] = {im.state: float(np.ravel(prob.get_val(f"{pre}initial_state.{im.state}"))[0])}
+        return out
 
     def set_guess_extra(self, prob, guess: dict, pre: str) -> None:
         for name, v in (guess.get("design") or {}).items():

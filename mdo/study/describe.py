@@ -34,6 +34,12 @@ def describe(study: Study) -> str:
     what = f"{o.scale:g} * {o.phase}.{o.loc}.{o.name}" if o.name else f"{o.time_weight:g} * total time"
     what += "".join(f" + {w:g} * vehicle.{k}" for k, w in o.vehicle_terms.items())
     lines.append(f"  objective {o.label}: {what} + {o.offset:g} {o.units or ''}")
+    if o.initial_mass is not None:  # a minimum-m0 objective: m0 free, the payload a constraint
+        im, (pp, ps) = o.initial_mass, o.payload_mass
+        req = f"== {o.payload_equals:g}" if o.payload_equals is not None else f">= {o.payload_lower:g}"
+        minus = "".join(f" - {w:g} * vehicle.{k}" for k, w in o.payload_terms.items())
+        lines.append(f"    {im.phase}.initial.{im.state} free in [{im.lower:g}, {im.upper:g}] {im.units or ''}; "
+                     f"payload {pp}.final.{ps}{minus} {req} {o.units or ''}")
     lines.append(f"  strategies: {', '.join(study.strategies)}")
     if study.aidea:
         a = study.aidea

@@ -61,19 +61,17 @@ def _design_vars(prob):
     return out
 
 
-def study_initial(study: Study, prob) -> dict:
-    """The single-shooting initial state of a guess at the problem's point: the study's, except a free initial
-    mass (a minimum-m0 objective), which is the point's own design variable."""
+def study_initial(study: Study, guess: dict) -> dict:
+    """The single-shooting initial state of a guess: the study's, except a free initial mass (a minimum-m0
+    objective), which is the guess's own design variable (`free_initial`, recorded at the guess's point)."""
     init = dict(study.initial)
-    im = study.objective.initial_mass
-    if im is not None:
-        init[im.state] = float(np.ravel(prob.get_val(f"initial_state.{im.state}"))[0])
+    init.update(guess.get("free_initial") or {})
     return init
 
 
 def _guess_at(prob, traj, study: Study) -> dict:
     g = get_guess(prob, traj)
-    g["initial"] = study_initial(study, prob)
+    g["initial"] = study_initial(study, g)
     return g
 
 
@@ -105,7 +103,7 @@ def aidea_run(study: Study, seed: int, progress: bool = True) -> FirstGuesses:
     res = drv.aidea_result
     guesses, labels, clusters = [], [], []
     for c, g in drv.cluster_guesses(traj, a.n_c):
-        g["initial"] = study_initial(study, prob)
+        g["initial"] = study_initial(study, g)
         guesses.append(g)
         labels.append(f"cluster {c['rank']}")
         clusters.append({"rank": int(c["rank"]), "fitness": float(c["fun"]), "size": int(c["size"])})
