@@ -1,0 +1,112 @@
+"""dymos's own examples (their ODE classes unchanged) solved by the platform's multiple shooting from a
+dymos-style linear guess, checked against dymos's own solve of the same problem computed here (Radau
+collocation: a second method). The problems are those of benchmarks/bench_dymos_examples.py; the slow tests
+are its full grids."""
+from __future__ import annotations
+
+import importlib.util
+import os
+
+import numpy as np
+import pytest
+
+pytest.importorskip("dymos")
+
+_BENCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks",
+                      "bench_dymos_examples.py")
+_spec = importlib.util.spec_from_file_location("bench_dymos_examples", _BENCH)
+B = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(B)
+
+
+def _ipopt_available():
+    try:
+        import cyipopt  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def test_brachistochrone_from_a_linear_guess_agrees_with_dymos():
+    """The coarse grid (4 segments, 3 control nodes, 4 RK4 steps each), SLSQP, exact propagation derivatives:
+    t_f equals dymos's Radau 10x3 answer to 1e-4 relative and the cycloid's 1.8016 s to 1e-3 s."""
+    res = B.run("brachistochrone", drivers=("slsqp",), grid_ours=B.Brachistochrone.grid_quick)["slsqp"]
+    ours, dymos = res["ours"], res["dymos"]
+    assert dymos["converged"] and ours["converged"], (ours["status"], dymos["status"])
+    assert ours["value"] == pytest.approx(dymos["value"], rel=1e-4)
+    assert ours["value"] == pytest.approx(1.8016, abs=1e-3)
+
+
+def test_the_linear_guess_interpolates_the_ends_at_each_segment_start():
+    """set_linear_guess: segment k of n starts at v0 + (v1 - v0) k / n (in the given units), the controls at
+    their Chebyshev nodes likewise, equal segment durations."""
+    from openmdao.core.driver import Driver
+    P = B.MinTimeClimb()
+    prob, _ = P.ours(Driver(), 4, 3, 2, "exact")
+    traj = prob.model
+    h = prob.get_val("phase0.design.states:h", units="m")
+    np.testing.assert_allclose(h, 100.0 + (20000.0 - 100.0) * np.arange(4) / 4, rtol=1e-12)
+    np.testing.assert_allclose(prob.get_val("phase0.design.t_duration"), 350.0 / 4)
+    assert traj.phases["phase0"].spec.states[1].units == "ft"  # the ODE's own units for h (atmos reads ft)
+    np.testing.assert_allclose(prob.get_val("phase0.design.controls:alpha"), 0.0)
+
+
+def _climb_propagation_vs_solve_ivp():
+    """The platform's RK4 propagation of MinTimeClimbODE over 20 s at alpha = 0.04 rad and an adaptive
+    integration (solve_ivp, rtol 1e-10) of the same ODE run by OpenMDAO: final h (m) of each."""
+    import openmdao.api as om
+    from scipy.integrate import solve_ivp
+    P = B.MinTimeClimb()
+    prob, _ = P.ours(Driver(), 1, 2, 40, "exact")
+    x0 = {"r": 0.0, "h": 100.0, "v": 135.964, "gam": 0.0, "m": 19030.468}
+    units = {"h": "m"}
+    for k, v in x0.items():
+        prob.set_val(f"phase0.design.states:{k}", v, units=units.get(k))
+    prob.set_val("phase0.design.controls:alpha", 0.04, units="rad")
+    prob.set_val("phase0.design.t_duration", [20.0])
+    prob.run_model()
+    ours = {k: prob.get_val(f"phase0.propagate.x_final:{k}", units=units.get(k))[0] for k in x0}
+
+    q = om.Problem(reports=False)
+    q.model.add_subsystem("ode", P.ode()(num_nodes=1), promotes=["*"])
+    q.model.set_input_defaults("h", 100.0, units="m")
+    q.model.set_input_defaults("alpha", 0.04, units="rad")
+    q.setup()
+    q.set_val("S", 49.2386)
+    q.set_val("Isp", 1600.0)
+    q.set_val("throttle", 1.0)
+    rates = ["flight_dynamics.r_dot", "flight_dynamics.h_dot", "flight_dynamics.v_dot", "flight_dynamics.gam_dot",
+             "prop.m_dot"]
+
+    def f(t, x):
+        for k, v in zip(x0, x):
+            if k != "r":
+                q.set_val(k, v, units=units.get(k))
+        q.run_model()
+        return [float(q.get_val(n)[0]) for n in rates]
+
+    sol = solve_ivp(f, (0.0, 20.0), list(x0.values()), rtol=1e-10, atol=1e-8)
+    return ours, dict(zip(x0, sol.y[:, -1]))
+
+
+@pytest.mark.xfail(strict=True, reason="MinTimeClimbODE reads h in ft (the state's units, from the ODE input) "
+                                       "and gives h_dot in m/s: the propagation integrates the rate without "
+                                       "converting it to the state's units (mdo/transcription/numerics.py)")
+def test_min_time_climb_propagation_matches_an_adaptive_integration_of_the_same_ode():
+    ours, want = _climb_propagation_vs_solve_ivp()
+    for k in want:
+        assert ours[k] == pytest.approx(want[k], rel=1e-6, abs=1e-3), k
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("driver", ["slsqp", "ipopt"])
+@pytest.mark.parametrize("problem", ["brachistochrone", "min_time_climb", "goddard"])
+def test_full_grid_agrees_with_dymos(problem, driver):
+    """The benchmark's grids: both converge and the objectives agree to 0.5 %."""
+    if driver == "ipopt" and not _ipopt_available():
+        pytest.skip("the ipopt extra (cyipopt) is not installed")
+    res = B.run(problem, drivers=(driver,))[driver]
+    ours, dymos = res["ours"], res["dymos"]
+    assert dymos["converged"], dymos["status"]
+    assert ours["converged"], ours["status"]
+    assert ours["value"] == pytest.approx(dymos["value"], rel=5e-3)
