@@ -55,6 +55,7 @@ def _climb_propagation_vs_solve_ivp():
     """The platform's RK4 propagation of MinTimeClimbODE over 20 s at alpha = 0.04 rad and an adaptive
     integration (solve_ivp, rtol 1e-10) of the same ODE run by OpenMDAO: final h (m) of each."""
     import openmdao.api as om
+    from openmdao.core.driver import Driver
     from scipy.integrate import solve_ivp
     P = B.MinTimeClimb()
     prob, _ = P.ours(Driver(), 1, 2, 40, "exact")
@@ -89,7 +90,7 @@ def _climb_propagation_vs_solve_ivp():
     return ours, dict(zip(x0, sol.y[:, -1]))
 
 
-@pytest.mark.xfail(strict=True, reason="MinTimeClimbODE reads h in ft (the state's units, from the ODE input) "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="MinTimeClimbODE reads h in ft (the state's units, from the ODE input) "
                                        "and gives h_dot in m/s: the propagation integrates the rate without "
                                        "converting it to the state's units (mdo/transcription/numerics.py)")
 def test_min_time_climb_propagation_matches_an_adaptive_integration_of_the_same_ode():
