@@ -278,15 +278,13 @@ class BatchEvaluator:
             # every candidate in one evaluation: a copy of each output is all that is needed
             (lanes, pvals), = groups
             with N.fed_initial_time(None if fed is None else fed[lanes]):
-                N.path_outputs(XP[..., lanes], UP[..., lanes], pvals, [], DT[lanes])
-            ev = N.cache.get(len(lanes) * N.nseg * N.npath)
+                ev = N.path_evaluation(XP[..., lanes], UP[..., lanes], pvals, DT[lanes])
             for abs_rel in ev.abs_outputs:
                 ev_all[abs_rel] = np.array(ev.abs_output(abs_rel), dtype=float).reshape(n, -1)
             return ev_all
         for lanes, pvals in groups:
             with N.fed_initial_time(None if fed is None else fed[lanes]):
-                N.path_outputs(XP[..., lanes], UP[..., lanes], pvals, [], DT[lanes])  # leaves the outputs in the evaluator
-            ev = N.cache.get(len(lanes) * N.nseg * N.npath)
+                ev = N.path_evaluation(XP[..., lanes], UP[..., lanes], pvals, DT[lanes])
             for abs_rel in ev.abs_outputs:
                 arr = ev_all.setdefault(abs_rel, np.empty((n, N.nseg * N.npath)))
                 arr[lanes] = np.asarray(ev.abs_output(abs_rel)).reshape(len(lanes), -1)

@@ -10,6 +10,7 @@ import numpy as np
 
 from mdo.propagation.adaptive import SingleODE, propagate_adaptive
 from mdo.transcription.controls import SegmentControls
+from mdo.transcription.ode_nodes import evaluate_nodes
 from mdo.transcription.timing import fed_initial_times
 
 
@@ -93,18 +94,9 @@ def time_history(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20)
         N = ph.numerics
         spec = ph.spec
         nt = sg["t"].size
-        ev = N.cache.get(nt)
         u = np.array([sg["controls"](t) for t in sg["t"]]).T if spec.controls else np.zeros((0, nt))
-        for j, s in enumerate(spec.states):
-            if s.in_ode:
-                ev.set_input(s.name, sg["x"][j])
-        for j, c in enumerate(spec.controls):
-            ev.set_input(c.name, u[j])
-        N.set_params(ev, N.param_values(guess.get("parameters")), nt)
-        if N.time_inputs:
-            N.set_time(ev, sg["t"] - sg["t_phase_start"], fed.get(sg["phase"]))
-        with np.errstate(all="ignore"):
-            ev.evaluate()
+        ev = evaluate_nodes(N, sg["x"], u, N.param_values(guess.get("parameters")),
+                            sg["t"] - sg["t_phase_start"], fed.get(sg["phase"]))
         row = {"time": sg["t"], "phase": np.full(nt, sg["phase"], dtype=object),
                "segment": np.full(nt, sg["segment"])}
         for j, s in enumerate(spec.states):
@@ -114,7 +106,7 @@ def time_history(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20)
         for prom, meta in ev.output_meta.items():
             if "." in prom:
                 continue
-            v = np.asarray(ev.output(prom))
+            v = np.array(ev.output(prom), dtype=float)
             if v.shape and v.shape[0] == nt and v.ndim == 1:
                 row.setdefault(prom, v)
         for k in row:

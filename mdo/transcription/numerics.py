@@ -26,6 +26,7 @@ from mdo.errors import InputError
 from mdo.propagation.fast_ode import FastODECache
 from mdo.propagation.rk import FixedStepPlan, propagate_fixed
 from mdo.transcription.controls import Interpolant, cgl_nodes
+from mdo.transcription.ode_nodes import evaluate_nodes, node_outputs
 from mdo.transcription.peaks import DenseGrid, peak, peak_jacobian, peak_specs, sample_slopes
 from mdo.transcription.spec import PhaseSpec
 
@@ -484,18 +485,11 @@ class PhaseNumerics:
         names = [pk.source[1] for pk in self.peaks if pk.source[0] == "output"]
         if names:
             nn = D.size * nb
-            ev = self.cache.get(nn)
-            for i, s in enumerate(self.spec.states):
-                if s.in_ode:
-                    ev.set_input(s.name, xd[i].reshape(nn))
-            for j, c in enumerate(self.spec.controls):
-                ev.set_input(c.name, np.ascontiguousarray(ud[:, j]).reshape(nn))
-            self.set_params(ev, self._tiled_params(pvals, nb, D.size), nn)
-            if self.time_inputs:
-                self.set_time(ev, (t0 + D.tau[:, None] * np.asarray(dt, dtype=float)[None, :]).reshape(nn),
-                              self._nodes_t_initial((D.size, nb)))
-            ev.evaluate()
-            outputs = {n: np.asarray(ev.output(n)).reshape(D.size, nb) for n in names}
+            ev = evaluate_nodes(self, xd.reshape(self.nx, nn), ud.transpose(1, 0, 2).reshape(self.nu, nn),
+                                self._tiled_params(pvals, nb, D.size),
+                                (t0 + D.tau[:, None] * np.asarray(dt, dtype=float)[None, :]).reshape(nn)
+                                if self.time_inputs else None, self._nodes_t_initial((D.size, nb)))
+            outputs = node_outputs(ev, names, (D.size, nb))
         res = []
         for pk in self.peaks:
             kind, ref = pk.source
@@ -742,20 +736,21 @@ class PhaseNumerics:
     def path_outputs(self, XP, UP, pvals, names, DT=None):
         """Evaluate ODE outputs at path points. XP (nseg, nx, P, B) -> {name: (B, nseg*P)}; DT (B, nseg)
         the durations (the path times of a time-dependent ODE)."""
+        nb = XP.shape[3]
+        return node_outputs(self.path_evaluation(XP, UP, pvals, DT), names, (nb, -1))
+
+    def path_evaluation(self, XP, UP, pvals, DT=None):
+        """path_outputs' evaluation: the evaluator, its outputs holding every ODE output at the path
+        points, candidate-major, then segment, then point."""
         nseg, nx, P, nb = XP.shape
         nn = nb * nseg * P
-        ev = self.cache.get(nn)
-        # node order: candidate-major, then segment, then point (the Phase ODE's order per candidate)
-        for i, s in enumerate(self.spec.states):
-            if s.in_ode:
-                ev.set_input(s.name, XP[:, i].transpose(2, 0, 1).reshape(nn))
-        for j, c in enumerate(self.spec.controls):
-            ev.set_input(c.name, UP[:, j].transpose(2, 0, 1).reshape(nn))
+        pv = {}
         for p in self.spec.params:
             v = np.asarray(pvals[p.name], dtype=float)
             if p.dynamic:
                 v = np.repeat(v.ravel(), nseg * P) if v.size == nb else np.full(nn, v.ravel()[0])
-            ev.set_input(p.name, v)
+            pv[p.name] = v
+        t = ti = None
         if self.time_inputs:
             if DT is None:
                 raise InputError("path_outputs of a time-dependent ODE needs the segment durations",
@@ -763,8 +758,8 @@ class PhaseNumerics:
             DT = np.asarray(DT, dtype=float).reshape(nb, nseg)
             start = np.cumsum(DT, axis=1) - DT
             ti = self._nodes_t_initial((nseg, P, nb))  # lanes last, then candidate-major like the nodes
-            self.set_time(ev, (start[:, :, None] + self.path_tau[None, None, :] * DT[:, :, None]).reshape(nn),
-                          None if ti is None else ti.reshape(nseg, P, nb).transpose(2, 0, 1).reshape(nn))
-        with np.errstate(all="ignore"):
-            ev.evaluate()
-        return {n: np.array(ev.output(n)).reshape(nb, -1) for n in names}
+            t = (start[:, :, None] + self.path_tau[None, None, :] * DT[:, :, None]).reshape(nn)
+            ti = None if ti is None else ti.reshape(nseg, P, nb).transpose(2, 0, 1).reshape(nn)
+        # node order: candidate-major, then segment, then point (the Phase ODE's order per candidate)
+        return evaluate_nodes(self, XP.transpose(1, 3, 0, 2).reshape(nx, nn),
+                              UP.transpose(1, 3, 0, 2).reshape(UP.shape[1], nn), pv, t, ti)

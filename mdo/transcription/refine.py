@@ -9,6 +9,7 @@ import numpy as np
 
 from mdo.transcription.timing import fed_initial_times
 from mdo.transcription.history import simulate
+from mdo.transcription.ode_nodes import evaluate_nodes, node_outputs
 
 _log = logging.getLogger(__name__)
 
@@ -68,31 +69,14 @@ def certify(report: RefinementReport, final_tolerances: dict, max_violation: flo
     return reasons
 
 
-def _ode_values(ph, x, u, params, names, t=None, t_initial=None):
-    N = ph.numerics
-    spec = ph.spec
-    nt = x.shape[1]
-    ev = N.cache.get(nt)
-    for j, s in enumerate(spec.states):
-        if s.in_ode:
-            ev.set_input(s.name, np.ascontiguousarray(x[j]))
-    for j, c in enumerate(spec.controls):
-        ev.set_input(c.name, np.ascontiguousarray(u[j]))
-    N.set_params(ev, N.param_values(params), nt)
-    if N.time_inputs:
-        N.set_time(ev, np.asarray(t, dtype=float).reshape(nt), t_initial)  # t: since the phase's start
-    with np.errstate(all="ignore"):
-        ev.evaluate()
-    return {n: np.asarray(ev.output(n)).ravel() for n in names}
-
-
 def _values(ph, x, u, params, name, t=None, t_initial=None):
     spec = ph.spec
     if name in spec.state_names:
         return x[spec.state_names.index(name)]
     if name in spec.control_names:
         return u[spec.control_names.index(name)]
-    return _ode_values(ph, x, u, params, [name], t, t_initial)[name]
+    N = ph.numerics
+    return node_outputs(evaluate_nodes(N, x, u, N.param_values(params), t, t_initial), [name])[name]
 
 
 def refine(traj, guess, method="DOP853", rtol=1e-9, samples_per_segment=50) -> RefinementReport:
