@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from mdo.errors import InputError
+from mdo.transcription.peaks import hermite_basis  # the one cubic Hermite basis
 
 METHODS = ("pchip", "linear")
 
@@ -116,10 +117,8 @@ class Interpolant:
             self.matrix = m
         else:
             self._slopes = _SlopeRule(self.nodes)
-            self.h00 = 2 * s ** 3 - 3 * s ** 2 + 1
-            self.h10 = (s ** 3 - 2 * s ** 2 + s) * hk
-            self.h01 = -2 * s ** 3 + 3 * s ** 2
-            self.h11 = (s ** 3 - s ** 2) * hk
+            h00, h10, h01, h11 = hermite_basis(s)
+            self.h00, self.h10, self.h01, self.h11 = h00, h10 * hk, h01, h11 * hk
 
     def __call__(self, y: np.ndarray) -> np.ndarray:
         y = np.asarray(y)
@@ -185,5 +184,5 @@ class SegmentControls:
         if self.method == "linear":
             return y0 + s * (y1 - y0)
         d0, d1 = self.d[:, k], self.d[:, k + 1]
-        return ((2 * s ** 3 - 3 * s ** 2 + 1) * y0 + (s ** 3 - 2 * s ** 2 + s) * h * d0
-                + (-2 * s ** 3 + 3 * s ** 2) * y1 + (s ** 3 - s ** 2) * h * d1)
+        h00, h10, h01, h11 = hermite_basis(s)
+        return h00 * y0 + h10 * h * d0 + h01 * y1 + h11 * h * d1
