@@ -94,42 +94,10 @@ class PropagationComp(om.ExplicitComponent):
     def _declare(self, single):
         N = self.options["numerics"]
         spec = N.spec
-        nx, nu, nc, nseg, P = N.nx, N.nu, N.nc, N.nseg, N.npath
-        outs, ins = {}, {}
-        if single:
-            for i, s in enumerate(spec.states):
-                outs[f"states:{s.name}"] = (i * nseg + np.arange(nseg), True)
-                outs[f"x_final:{s.name}"] = (nx * nseg + i * nseg + np.arange(nseg), True)
-                outs[f"path:states:{s.name}"] = (2 * nx * nseg + i * nseg * P + np.arange(nseg * P), True)
-            base = 2 * nx * nseg + nx * nseg * P
-            for j, c in enumerate(spec.controls):
-                outs[f"path:controls:{c.name}"] = (base + j * nseg * P + np.arange(nseg * P), False)
-            base += nu * nseg * P
-            self._flown = base + np.arange(nseg)
-            base += nseg
-            for k, pk in enumerate(N.peaks):
-                outs[pk.output] = (base + k * nseg * (P - 1) + np.arange(nseg * (P - 1)), True)
-            for i, s in enumerate(spec.states):
-                ins[f"initial_states:{s.name}"] = (np.array([i]), True)
-            for j, c in enumerate(spec.controls):
-                ins[f"controls:{c.name}"] = (nx + j * nseg * nc + np.arange(nseg * nc), False)
-            ins["t_duration"] = (nx + nu * nseg * nc + np.arange(nseg), True)
-        else:
-            for i, s in enumerate(spec.states):
-                outs[f"x_final:{s.name}"] = (np.array([i]), True)
-                outs[f"path:states:{s.name}"] = (nx + i * P + np.arange(P), True)
-            for j, c in enumerate(spec.controls):
-                outs[f"path:controls:{c.name}"] = (nx + nx * P + j * P + np.arange(P), False)
-            base = nx + nx * P + nu * P
-            self._flown = np.array([base])
-            base += 1
-            for k, pk in enumerate(N.peaks):
-                outs[pk.output] = (base + k * (P - 1) + np.arange(P - 1), True)
-            for i, s in enumerate(spec.states):
-                ins[f"states:{s.name}"] = (np.array([i]), True)
-            for j, c in enumerate(spec.controls):
-                ins[f"controls:{c.name}"] = (nx + j * nc + np.arange(nc), False)
-            ins["t_duration"] = (np.array([nx + nu * nc]), True)
+        nseg, P = N.nseg, N.npath
+        L = N.layout(single)  # the lane vectors' blocks, named by this component's variables
+        outs, ins = L.y, L.z
+        self._flown = L.flown
         self._outs, self._ins = outs, ins
         self._pairs = []
         # a time-dependent ODE in multiple shooting: segment i starts at the sum of the durations
@@ -194,19 +162,7 @@ class PropagationComp(om.ExplicitComponent):
 
     def _z(self, inputs):
         N = self.options["numerics"]
-        spec = N.spec
-        if self.options["mode"] == "single":
-            parts = [np.array([inputs[f"initial_states:{s.name}"][0] for s in spec.states])]
-            for c in spec.controls:
-                parts.append(np.asarray(inputs[f"controls:{c.name}"]).ravel())
-            parts.append(np.asarray(inputs["t_duration"]).ravel())
-            return np.concatenate(parts)
-        X0 = np.stack([inputs[f"states:{s.name}"] for s in spec.states], axis=1)
-        if N.nu:
-            U = np.stack([inputs[f"controls:{c.name}"] for c in spec.controls], axis=1)
-        else:
-            U = np.zeros((N.nseg, 0, N.nc))
-        return N.ms_z(X0, U, np.asarray(inputs["t_duration"], dtype=float))
+        return N.layout(self.options["mode"] == "single").pack(inputs, N.nseg)
 
     def _ms_jacobian(self, N, z, pv, starts):
         """The multiple-shooting Jacobian by the chosen method; where it fails (a perturbed lane

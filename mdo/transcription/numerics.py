@@ -26,6 +26,7 @@ from mdo.errors import InputError
 from mdo.propagation.fast_ode import FastODECache
 from mdo.propagation.rk import FixedStepPlan, propagate_fixed
 from mdo.transcription.controls import Interpolant, cgl_nodes
+from mdo.transcription.layout import LaneLayout
 from mdo.transcription.ode_nodes import evaluate_nodes, node_outputs
 from mdo.transcription.peaks import DenseGrid, peak, peak_jacobian, peak_specs, sample_slopes
 from mdo.transcription.spec import PhaseSpec
@@ -140,6 +141,9 @@ class PhaseNumerics:
         self._validate()
         self.peaks = peak_specs(spec, self.cache.get(2).output_meta) if self.dense is not None else []
         self.npeak = len(self.peaks)
+        #: the lane vectors z and y of each mode (layout.py): False multiple, True single shooting
+        self.layouts = {single: LaneLayout(spec, self.nseg, npp, self.nc, self.peaks, single, self._raw_sizes())
+                        for single in (False, True)}
         self._rhs_cache = {}
         self._tangents = None
         #: (name, lower, upper) of states or ODE outputs outside which a lane is stopped (the
@@ -372,10 +376,13 @@ class PhaseNumerics:
                 controls = self.controls_at_times(U)
         return self._advance(ev, rhs, x0, dt, controls, pvals if (samples and self.npeak) else None, t0)
 
+    def layout(self, single=False) -> LaneLayout:
+        """The lane vectors' layout of multiple (single=False) or single shooting."""
+        return self.layouts[single]
+
     def _raw_base(self, single):
         """Lane outputs before the peaks' blocks: states, path states and controls, fraction flown."""
-        nx, nu, P, nseg = self.nx, self.nu, self.npath, self.nseg
-        return 2 * nx * nseg + (nx + nu) * nseg * P + nseg if single else nx + (nx + nu) * P + 1
+        return self.layouts[single].raw_base
 
     def _raw_sizes(self):
         """Per peak, the knots K of its interpolant: its lane block holds V (K) and S (K)."""
@@ -553,50 +560,56 @@ class PhaseNumerics:
     def ms_layout(self):
         """Per-segment input vector z = [x0, U (u-major, node), dt]; output y = [xf, xpath, upath,
         fraction flown, peaks]."""
-        nx, nu, nc, P = self.nx, self.nu, self.nc, self.npath
-        return nx + nu * nc + 1, nx + nx * P + nu * P + 1 + self.npeak * (P - 1)  # with the peaks reduced
+        L = self.layouts[False]
+        return L.nz, L.ny  # with the peaks reduced
 
     def ms_eval_lanes(self, Z, pvals, raw=False, t0=0.0):
         """Z (B, nz) per-lane segment inputs -> Y (B, ny); raw=True keeps the dense samples of the
         interval peaks in place of the peaks (reduce_lanes turns them into the peaks); t0 as in
         propagate."""
-        nx, nu, nc = self.nx, self.nu, self.nc
+        L = self.layouts[False]
+        zg, yg = L.zgroup, L.ygroup
         nb = Z.shape[0]
-        x0 = np.ascontiguousarray(Z[:, :nx].T)
-        U = Z[:, nx:nx + nu * nc].reshape(nb, nu, nc).transpose(1, 0, 2)
-        dt = Z[:, -1].copy()
+        x0 = np.ascontiguousarray(Z[:, zg["states"]].T)
+        U = Z[:, zg["controls"]].reshape(nb, self.nu, self.nc).transpose(1, 0, 2)
+        dt = Z[:, zg["durations"]][:, 0].copy()
         xf, xp, up, q, fr = self._propagate_samples(x0, U, dt, pvals, t0=t0)
-        parts = [xf.T, xp.transpose(2, 0, 1).reshape(nb, -1), up.transpose(2, 0, 1).reshape(nb, -1), fr[:, None]]
-        parts += [a.transpose(2, 0, 1).reshape(nb, -1) for a in (q or [])]  # (B, 2, K) per peak
-        Y = np.concatenate(parts, axis=1)
+        Y = np.empty((nb, L.ny_raw))
+        Y[:, yg["xf"]] = xf.T
+        Y[:, yg["xpath"]] = xp.transpose(2, 0, 1).reshape(nb, -1)
+        Y[:, yg["upath"]] = up.transpose(2, 0, 1).reshape(nb, -1)
+        Y[:, yg["flown"]] = fr[:, None]
+        if q:
+            Y[:, L.raw_base:] = np.concatenate([a.transpose(2, 0, 1).reshape(nb, -1) for a in q], axis=1)  # (B, 2, K) per peak
         return Y if raw else self.reduce_lanes(Y)
 
     def ms_z(self, X0, U, DT):
         """X0 (nseg, nx), U (nseg, nu, nc), DT (nseg,) -> z (nseg, nz)."""
-        return np.concatenate([X0, U.reshape(self.nseg, -1), DT[:, None]], axis=1)
+        zg = self.layouts[False].zgroup
+        z = np.empty((self.nseg, self.layouts[False].nz))
+        z[:, zg["states"]] = X0
+        z[:, zg["controls"]] = np.reshape(U, (self.nseg, -1))
+        z[:, zg["durations"]] = np.reshape(DT, (self.nseg, 1))
+        return z
 
     def ms_scale(self):
-        sc = [s.ref for s in self.spec.states]
-        for c in self.spec.controls:
-            sc += [c.ref] * self.nc
-        sc.append(self.spec.duration_ref)
-        return np.asarray(sc, dtype=float)
+        return self.layouts[False].z_scale(self.spec)
 
-    def _control_sides(self, z, h, ncols_before, per_control):
+    def _control_sides(self, z, h, single=False):
         """+1 / -1 where a control node sits within a step of its lower / upper bound (0 elsewhere).
 
         pchip's slopes switch rule where two secants change sign, so the interpolant is not
         differentiable in a node that rests on a bound next to a flat neighbour: a central
         difference there averages the two one-sided slopes (3-6 % off in the ascent), while the
         optimiser can only move the node inwards. Those nodes get the one-sided difference into
-        the bounds. z, h: (..., nz); the controls occupy per_control columns each after
-        ncols_before.
+        the bounds. z, h: (..., nz) laid out as layout(single).
         """
         side = np.zeros(z.shape)
         if self.spec.control_interp != "pchip":
             return side
-        for j, c in enumerate(self.spec.controls):
-            cols = slice(ncols_before + j * per_control, ncols_before + (j + 1) * per_control)
+        for c in self.spec.controls:
+            idx = self.layouts[single].z[f"controls:{c.name}"][0]
+            cols = slice(idx[0], idx[-1] + 1)  # a view: the sides are written through it
             zc, hc = z[..., cols], h[..., cols]
             sc = side[..., cols]
             if c.lower is not None:
@@ -648,7 +661,7 @@ class PhaseNumerics:
         Y = self.ms_eval_lanes(Zall, pvals, raw=True, t0=T0)
         y0 = Y[:nseg]
         Yp = Y[nseg:nseg + nseg * nz * 2].reshape(nseg, nz, 2, -1)
-        side = self._control_sides(z, h, self.nx, self.nc)
+        side = self._control_sides(z, h)
         J = self._differences(y0, Yp[:, :, 0], Yp[:, :, 1], h, side).transpose(0, 2, 1)
         Jp = self._param_jacobian(lambda pv: self.ms_eval_lanes(z, pv, raw=True, t0=t0), pvals, param_derivs)
         if timed:
@@ -691,32 +704,32 @@ class PhaseNumerics:
 
     # ------------------------------------------------------------ single shooting
     def ss_layout(self):
-        nx, nu, nc, nseg, P = self.nx, self.nu, self.nc, self.nseg, self.npath
-        nz = nx + nu * nseg * nc + nseg
-        ny = 2 * nx * nseg + nx * nseg * P + nu * nseg * P + nseg + self.npeak * nseg * (P - 1)
-        return nz, ny
+        L = self.layouts[True]
+        return L.nz, L.ny  # with the peaks reduced
 
     def ss_eval_lanes(self, Z, pvals, raw=False):
         """Z (B, nz) = [xinit, U (u, seg, node), DT] -> Y (B, ny) = [X0, XF, XP, UP, FR, PK] (var, seg, ...;
         FR the fraction of each segment flown); raw as in ms_eval_lanes."""
-        nx, nu, nc, nseg = self.nx, self.nu, self.nc, self.nseg
+        L = self.layouts[True]
+        zg, yg = L.zgroup, L.ygroup
         nb = Z.shape[0]
-        xinit = np.ascontiguousarray(Z[:, :nx].T)
-        U = Z[:, nx:nx + nu * nseg * nc].reshape(nb, nu, nseg, nc).transpose(1, 0, 2, 3)
-        DT = Z[:, nx + nu * nseg * nc:]
+        xinit = np.ascontiguousarray(Z[:, zg["states"]].T)
+        U = Z[:, zg["controls"]].reshape(nb, self.nu, self.nseg, self.nc).transpose(1, 0, 2, 3)
+        DT = Z[:, zg["durations"]]
         X0, XF, XP, UP, Q, FR = self._chain(xinit, U, DT, pvals, self.npeak > 0)
-        parts = [X0.transpose(2, 1, 0).reshape(nb, -1), XF.transpose(2, 1, 0).reshape(nb, -1),
-                 XP.transpose(3, 1, 0, 2).reshape(nb, -1), UP.transpose(3, 1, 0, 2).reshape(nb, -1), FR.T]
-        parts += [a.transpose(3, 0, 1, 2).reshape(nb, -1) for a in (Q or [])]  # (B, seg, 2, K) per peak
-        Y = np.concatenate(parts, axis=1)
+        Y = np.empty((nb, L.ny_raw))
+        Y[:, yg["x0"]] = X0.transpose(2, 1, 0).reshape(nb, -1)
+        Y[:, yg["xf"]] = XF.transpose(2, 1, 0).reshape(nb, -1)
+        Y[:, yg["xpath"]] = XP.transpose(3, 1, 0, 2).reshape(nb, -1)
+        Y[:, yg["upath"]] = UP.transpose(3, 1, 0, 2).reshape(nb, -1)
+        Y[:, yg["flown"]] = FR.T
+        if Q:
+            Y[:, L.raw_base:] = np.concatenate([a.transpose(3, 0, 1, 2).reshape(nb, -1) for a in Q],
+                                               axis=1)  # (B, seg, 2, K) per peak
         return Y if raw else self.reduce_lanes(Y, single=True)
 
     def ss_scale(self):
-        sc = [s.ref for s in self.spec.states]
-        for c in self.spec.controls:
-            sc += [c.ref] * (self.nc * self.nseg)
-        sc += [self.spec.duration_ref] * self.nseg
-        return np.asarray(sc, dtype=float)
+        return self.layouts[True].z_scale(self.spec)
 
     def ss_jacobian(self, z, pvals, param_derivs=()):
         nz = z.size
@@ -725,7 +738,7 @@ class PhaseNumerics:
         Zall = np.concatenate([z[None, :], z[None, :] + eye, z[None, :] - eye], axis=0)
         Y = self.ss_eval_lanes(Zall, pvals, raw=True)
         y0 = Y[:1]
-        side = self._control_sides(z, h, self.nx, self.nseg * self.nc)
+        side = self._control_sides(z, h, single=True)
         J = self._differences(y0[0], Y[1:nz + 1], Y[nz + 1:], h, side).T
         Jp = self._param_jacobian(lambda pv: self.ss_eval_lanes(z[None, :], pv, raw=True)[0], pvals,
                                   param_derivs)
