@@ -61,15 +61,6 @@ class Pull(NamedTuple):
     index: np.ndarray | None
 
 
-class Target(NamedTuple):
-    """Where a promoted input's value goes: ``values[key]``, a component's input dict, converted from the
-    promoted name's units as (value + offset) * factor."""
-    values: dict
-    key: str
-    factor: float
-    offset: float
-
-
 class _Step:
     __slots__ = ("comp", "inputs", "outputs", "pulls", "vector_mode")
 
@@ -123,8 +114,10 @@ class FastODE:
         conns = omi.connections(model)
         self.steps: list[_Step] = []
         out_home: dict[str, tuple[dict, str]] = {}
-        # promoted input -> list of (dict, key, factor, offset)
-        self._targets: dict[str, list[Target]] = {}
+        # promoted input -> list of (values, key, factor, offset), values[key] a component input: plain tuples,
+        # unpacked on the hot path (set_input, the exact sensitivities), where CPython unpacks an exact tuple
+        # in about half the time of a NamedTuple
+        self._targets: dict[str, list[tuple[dict, str, float, float]]] = {}
         self.input_meta: dict[str, dict[str, Any]] = {}
         self.output_meta: dict[str, dict[str, Any]] = {}
         for comp in model.system_iter(recurse=True, typ=Component):
@@ -160,7 +153,7 @@ class FastODE:
                     if idx is not None:
                         raise InputError(f"promoted ODE input {prom} with src_indices is not supported "
                                          "by the fast evaluator", key=prom)
-                    self._targets.setdefault(prom, []).append(Target(ins, rel, fac, off))
+                    self._targets.setdefault(prom, []).append((ins, rel, fac, off))
                     ins[rel] = self._convert(self.input_meta[prom]["default"], fac, off)
                 else:
                     sdict, skey = out_home[src]
@@ -223,7 +216,8 @@ class FastODE:
         for st in self.steps:
             plain = tuple((st.inputs, rel, sdict, skey) for rel, sdict, skey, fac, off, idx in st.pulls
                           if idx is None and fac == 1.0 and off == 0.0)
-            other = tuple(p for p in st.pulls if not (p.index is None and p.factor == 1.0 and p.offset == 0.0))
+            other = tuple(tuple(p) for p in st.pulls  # exact tuples: the loop below unpacks them
+                          if not (p.index is None and p.factor == 1.0 and p.offset == 0.0))
             plan.append((st, st.inputs, st.outputs, plain, other,
                          None if st.vector_mode else st.comp.compute))
         self._eval_plan = tuple(plan)

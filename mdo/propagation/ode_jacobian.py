@@ -89,7 +89,8 @@ class ODEJacobian:
             if targets is None:
                 raise InputError(f"ODE has no promoted input {name!r}; inputs are {sorted(ev._targets)}",
                                  key=name)
-            v0 = self._vars[(id(targets[0].values), targets[0].key)]
+            values, key, *_ = targets[0]  # (values, key, factor, offset): FastODE._targets
+            v0 = self._vars[(id(values), key)]
             n = 1 if v0.dynamic else v0.m
             if v0.dynamic and v0.m != 1:
                 raise InputError(f"ODE input {name!r} has {v0.m} values per node; exact propagation "
