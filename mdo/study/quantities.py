@@ -9,10 +9,37 @@ converted to the units of the variable it sets.
 from __future__ import annotations
 
 import difflib
+import os
 import re
+from configparser import ConfigParser
 from dataclasses import dataclass
 
+import openmdao.utils.units as om_units
 from openmdao.utils.units import _find_unit, convert_units, is_compatible, valid_units
+
+
+def _library() -> tuple[set, set]:
+    """(prefixes, unit names) of OpenMDAO's unit library file."""
+    cp = ConfigParser()
+    cp.optionxform = str  # unit names are case-sensitive
+    cp.read(os.path.join(os.path.dirname(om_units.__file__), "unit_library.ini"))
+    base = {name.strip() for _, name in cp.items("base_units")}  # 'length: m'
+    return set(cp.options("prefixes")), base | set(cp.options("units"))
+
+
+_PREFIXES, _NAMES = _library()
+
+
+def known_units(unit: str) -> bool:
+    """valid_units, but independent of what was parsed before.
+
+    OpenMDAO adds every prefixed unit it parses to its table, and then accepts that name with a second
+    prefix: 'kms' is unknown until 'ms' has been read anywhere in the process, then it is 1 s. So each
+    name must be a unit of the library itself, or one prefix and such a unit."""
+    for name in re.findall(r"[A-Za-z_][A-Za-z0-9_]*", unit):
+        if not (name in _NAMES or any(name.startswith(p) and name[len(p):] in _NAMES for p in _PREFIXES)):
+            return False
+    return valid_units(unit)
 
 
 class QuantityError(ValueError):
@@ -100,7 +127,7 @@ class _Parser:
             if u and u.group("unit"):
                 unit = re.sub(r"\s+", "", u.group("unit"))
                 if unit not in self.constants:
-                    if unit != "%" and not valid_units(unit):
+                    if unit != "%" and not known_units(unit):
                         raise QuantityError(f"unknown unit {unit!r} in quantity {self.text!r}")
                     self.pos = u.end()
                     return Quantity(value, unit)
@@ -134,7 +161,7 @@ def _mul(a: Quantity, b: Quantity, op: str, p: _Parser) -> Quantity:
     if a.units is None and op == "*":
         return Quantity(a.value * b.value, b.units)
     units = f"({a.units or '1'}){op}({b.units})"
-    if not valid_units(units):
+    if not known_units(units):
         raise p.error(f"units {units!r} cannot be formed")
     return Quantity(a.value * b.value if op == "*" else a.value / b.value, units)
 
