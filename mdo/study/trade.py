@@ -134,6 +134,8 @@ def _warm_guesses(task: PointTask, point: Study, n: int = WARM_TRIES) -> list[tu
     evaluations where the neighbour's own segment states (defects left for the NLP to close) made SLSQP fail;
     and where SLSQP fails from the parent's solution, the grandparent's often certifies (38 evaluations
     there): the NLP is that sensitive to where it starts."""
+    from mdo.study import strategies
+
     out = []
     for anc in task.ancestors:
         if len(out) == n:
@@ -147,11 +149,15 @@ def _warm_guesses(task: PointTask, point: Study, n: int = WARM_TRIES) -> list[tu
             continue
         g = R.guess_from_json(R.read_json(os.path.join(d, "solutions", f"{rec['best']['id']}.json"))["solution"])
         g["parameters"] = {p: np.atleast_1d(float(v)) for p, (v, _) in point.parameters.items()}
-        g["initial"] = dict(point.initial)
         first = g["phases"][next(iter(point.phases))]
+        im = getattr(point.objective, "initial_mass", None)
+        if im is not None:  # a free initial mass (minimum m0) starts where the neighbour's solution starts
+            g["free_initial"] = {im.state: float(np.ravel(first["states"][im.state])[0])}
+        g["initial"] = strategies.study_initial(point, g)
         for s, v in point.initial.items():
-            first["states"][s] = np.array(first["states"][s], dtype=float)
-            first["states"][s][0] = v
+            if im is None or s != im.state:
+                first["states"][s] = np.array(first["states"][s], dtype=float)
+                first["states"][s][0] = v
         out.append((anc, g))
     return out
 
