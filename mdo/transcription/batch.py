@@ -33,6 +33,8 @@ import logging
 
 import numpy as np
 
+from mdo.transcription.formulas import (control_jumps, link_residual, objective, path_times, state_defects,
+                                        unflown_time)
 from mdo.transcription.timing import phase_times
 
 _log = logging.getLogger(__name__)
@@ -198,13 +200,13 @@ class BatchEvaluator:
                 out[f"{pn}.propagate.path:states:{s.name}"] = XP[:, i].transpose(2, 0, 1).reshape(n, -1)
                 out[f"{pn}.design.states:{s.name}" if not single else f"{pn}.propagate.states:{s.name}"] = X0[:, i].T
                 if nseg > 1 and not single:
-                    out[f"{pn}.continuity.defects:{s.name}"] = XF[:-1, i].T - X0[1:, i].T
+                    out[f"{pn}.continuity.defects:{s.name}"] = state_defects(XF[:, i].T, X0[:, i].T)
             for j, c in enumerate(spec.controls):
                 out[f"{pn}.propagate.path:controls:{c.name}"] = UP[:, j].transpose(2, 0, 1).reshape(n, -1)
                 Uc = inp[f"{pn}.design.controls:{c.name}"]
                 out[f"{pn}.design.controls:{c.name}"] = Uc.reshape(n, -1)
                 if nseg > 1:
-                    out[f"{pn}.continuity.control_jumps:{c.name}"] = Uc[:, 1:, 0] - Uc[:, :-1, -1]
+                    out[f"{pn}.continuity.control_jumps:{c.name}"] = control_jumps(Uc)
             for k, pk in enumerate(N.peaks):
                 out[f"{pn}.propagate.{pk.output}"] = PK[:, k].transpose(2, 0, 1).reshape(n, -1)
             out[f"{pn}.design.t_duration"] = DT
@@ -213,10 +215,8 @@ class BatchEvaluator:
                     out[f"{pn}.design.t_initial"] = t_init.reshape(n, 1)
                 out[f"{pn}.time.duration"], prev_t_final = phase_times(t_init, DT)
                 out[f"{pn}.time.t_final"] = prev_t_final
-            out[f"{pn}.propagate.t_unflown"] = (1.0 - FR.T) * DT
-            start = np.concatenate([np.zeros((n, 1)), np.cumsum(DT, axis=1)[:, :-1]], axis=1)
-            out[f"{pn}.propagate.path:time_phase"] = (start[:, :, None] + N.path_tau[None, None, :]
-                                                      * DT[:, :, None]).reshape(n, -1)
+            out[f"{pn}.propagate.t_unflown"] = unflown_time(FR.T, DT)
+            out[f"{pn}.propagate.path:time_phase"] = path_times(DT, N.path_tau)
             out[f"{pn}.propagate.path:time"] = out[f"{pn}.propagate.path:time_phase"] + (
                 spec.initial_time if fed is None else fed[:, None])
             # ODE outputs at the path points, for every output the ODE has
@@ -232,16 +232,16 @@ class BatchEvaluator:
             else:
                 va = out[f"{a}.design.controls:{var}"][:, -1:]
                 vb = out[f"{b}.design.controls:{var}"][:, :1]
-            out[f"linkage.{lname}"] = vb - va
+            out[f"linkage.{lname}"] = link_residual(va, vb)
         o = getattr(t, "objective_in_use", None) or t.objective_spec
         if o is not None:
-            J = np.full((n, 1), float(o["offset"]))
+            value = None
             if o["name"] is not None:
                 src, idx = t.phases[o["phase"]].source_of(o["name"], o["loc"])
-                J += o["scale"] * out[f"{o['phase']}.{src}"][:, [idx]]
-            for pn in t.phases:
-                J += o["time_weight"] * out[f"{pn}.design.t_duration"].sum(axis=1, keepdims=True)
-            out["objective.J"] = J
+                value = out[f"{o['phase']}.{src}"][:, idx]
+            J = objective(value, [out[f"{pn}.design.t_duration"] for pn in t.phases], o["scale"],
+                          float(o["offset"]), o["time_weight"])
+            out["objective.J"] = np.broadcast_to(J, (n,)).reshape(n, 1).astype(float)
         # non-finite states or objective mark a failed candidate (non-finite inputs: a trajectory
         # that leaves the domain is stopped with finite states); ODE outputs follow from them
         for k, v in out.items():

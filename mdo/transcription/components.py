@@ -10,6 +10,7 @@ import openmdao.api as om
 
 from mdo.errors import InputError
 
+from mdo.transcription.formulas import control_jumps, path_times, state_defects, unflown_time
 from mdo.transcription.numerics import T0_KEY, PhaseNumerics
 
 _log = logging.getLogger(__name__)
@@ -268,9 +269,8 @@ class PropagationComp(om.ExplicitComponent):
             # a stopped lane stays finite: only non-finite inputs get here
             raise om.AnalysisError(f"{self.pathname}: propagation produced non-finite states")
         dt = np.asarray(inputs["t_duration"], dtype=float)
-        outputs["t_unflown"] = (1.0 - flown) * dt
-        start = np.concatenate([[0.0], np.cumsum(dt)[:-1]])
-        outputs["path:time_phase"] = (start[:, None] + N.path_tau[None, :] * dt[:, None]).ravel()
+        outputs["t_unflown"] = unflown_time(flown, dt)
+        outputs["path:time_phase"] = path_times(dt, N.path_tau)
         t_init = float(inputs["t_initial"][0]) if self._ti else float(getattr(N.spec, "initial_time", 0.0))
         outputs["path:time"] = outputs["path:time_phase"] + t_init
 
@@ -351,7 +351,6 @@ class ContinuityComp(om.ExplicitComponent):
         for name in self._var_rel_names["output"]:
             kind, var = name.split(":", 1)
             if kind == "defects":
-                outputs[name] = inputs[f"x_final:{var}"][:-1] - inputs[f"states:{var}"][1:]
+                outputs[name] = state_defects(inputs[f"x_final:{var}"], inputs[f"states:{var}"])
             else:
-                u = inputs[f"controls:{var}"]
-                outputs[name] = u[1:, 0] - u[:-1, -1]
+                outputs[name] = control_jumps(inputs[f"controls:{var}"])

@@ -9,10 +9,10 @@ defects exist only in multiple shooting).
 """
 from __future__ import annotations
 
-import numpy as np
 import openmdao.api as om
 
 from mdo.errors import InputError
+from mdo.transcription.formulas import link_residual, objective
 from mdo.transcription.phase import Phase
 
 
@@ -32,7 +32,7 @@ class LinkageComp(om.ExplicitComponent):
 
     def compute(self, inputs, outputs):
         for name, _ in self.options["links"]:
-            outputs[name] = inputs[f"{name}:b"] - inputs[f"{name}:a"]
+            outputs[name] = link_residual(inputs[f"{name}:a"], inputs[f"{name}:b"])
 
 
 class ObjectiveComp(om.ExplicitComponent):
@@ -59,12 +59,9 @@ class ObjectiveComp(om.ExplicitComponent):
 
     def compute(self, inputs, outputs):
         o = self.options
-        j = o["offset"]
-        if o["has_value"]:
-            j = j + o["scale"] * inputs["value"][0]
-        for name, _ in o["phases"]:
-            j = j + o["time_weight"] * np.sum(inputs[f"{name}:t_duration"])
-        outputs["J"] = j
+        outputs["J"] = objective(inputs["value"][0] if o["has_value"] else None,
+                                 [inputs[f"{name}:t_duration"] for name, _ in o["phases"]],
+                                 o["scale"], o["offset"], o["time_weight"])
 
 
 class Trajectory(om.Group):
