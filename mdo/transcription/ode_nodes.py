@@ -2,8 +2,9 @@
 
 Path outputs of a batch, the dense samples of interval peaks, time histories and the refinement's
 checks all set states, controls, parameters and time into the phase's fast ODE evaluator for nn
-nodes, evaluate it once and read outputs: `evaluate_nodes` does that; each caller only lays out its
-nodes (the order is the caller's: the evaluator sees nn independent points).
+nodes, evaluate it once and read outputs: `evaluate_nodes` does that (`set_nodes` sets the inputs
+only, for an evaluation of the caller's own); each caller only lays out its nodes (the order is the
+caller's: the evaluator sees nn independent points).
 """
 from __future__ import annotations
 
@@ -20,6 +21,15 @@ def evaluate_nodes(N, x, u, pvals: dict, t=None, t_initial=None):
     pvals: per parameter one value, or for a dynamic one nn values (see PhaseNumerics.set_params);
     t: the nodes' times since the phase's start (nn), needed by an ODE with time inputs; t_initial:
     the phase's initial time per node (None: the fed one, else the spec's; see set_time)."""
+    ev = set_nodes(N, x, u, pvals, t, t_initial)
+    with np.errstate(all="ignore"):
+        ev.evaluate()
+    return ev
+
+
+def set_nodes(N, x, u, pvals: dict, t=None, t_initial=None):
+    """evaluate_nodes without the evaluation: the evaluator for nn nodes with these inputs set (for
+    an evaluation of its own, such as the ODE's partials)."""
     nn = np.shape(x)[-1]
     ev = N.cache.get(nn)
     for i, s in enumerate(N.spec.states):
@@ -32,8 +42,6 @@ def evaluate_nodes(N, x, u, pvals: dict, t=None, t_initial=None):
         if t is None:
             raise InputError("evaluating a time-dependent ODE needs the nodes' times", key="time")
         N.set_time(ev, np.asarray(t, dtype=float).reshape(nn), t_initial)
-    with np.errstate(all="ignore"):
-        ev.evaluate()
     return ev
 
 
