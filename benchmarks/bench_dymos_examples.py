@@ -39,9 +39,11 @@ os.environ.setdefault("OPENMDAO_REPORTS", "0")
 import numpy as np  # noqa: E402
 import openmdao.api as om  # noqa: E402
 
+from mdo.blas_threads import limit_blas_threads  # noqa: E402
 from mdo.workdir import use_temporary_workdir  # noqa: E402
 
 use_temporary_workdir()  # OpenMDAO's <problem>_out folders (colouring files) out of the working tree
+limit_blas_threads()  # one BLAS thread, as the platform's own runs have (mdo.blas_threads), dymos's solves too
 
 
 # ------------------------------------------------------------------------------------------- the guess
@@ -93,8 +95,11 @@ class MinTimeClimb:
     name = "min_time_climb"
     objective = "t_f_s"
     grid_dymos = (15, 3)         # Radau segments, order (dymos's own example)
-    grid_ours = (16, 3, 4)       # segments, control nodes a segment, RK4 steps a segment
+    grid_ours = (8, 3, 4)        # segments, control nodes a segment, RK4 steps a segment
     grid_quick = (8, 3, 4)
+    control_interp = "pchip"
+    objective_ref = 100.0
+    total_duration_bounds = False
     STATES = {"r": ((0.0, 111319.54), "m"), "h": ((100.0, 20000.0), "m"), "v": ((135.964, 283.159), "m/s"),
               "gam": ((0.0, 0.0), "rad"), "m": ((19030.468, 16841.431), "kg")}
     CONTROLS = {"alpha": ((0.0, 0.0), "deg")}
@@ -142,26 +147,31 @@ class MinTimeClimb:
         ph.set_control_val("alpha", [0.0, 0.0], units="deg")
         return p, lambda: float(p.get_val("traj.phase0.timeseries.time")[-1, 0])
 
-    def ours(self, driver, nseg, nc, steps, derivatives):
+    def ours(self, driver, nseg, nc, steps, derivatives, control_interp="pchip"):
         from mdo.transcription.phase import Phase
         from mdo.transcription.trajectory import Trajectory
         traj = Trajectory(transcription="multiple")
         ph = Phase(self.ode(), num_segments=nseg, num_control_nodes=nc, steps_per_segment=steps, method="rk4",
-                   derivatives=derivatives)
+                   derivatives=derivatives, control_interp=control_interp)
         for s, (u, src, lo, hi, ref) in self.STATE_OPTS.items():
             ph.add_state(s, units=u, rate_source=src, fix_initial=True, lower=lo, upper=hi, ref=ref)
         ph.add_control("alpha", units="deg", lower=-8.0, upper=8.0, ref=1.0)
         ph.add_parameter("S", 49.2386, units="m**2")
         ph.add_parameter("Isp", 1600.0, units="s")
         ph.add_parameter("throttle", 1.0)
-        ph.set_time_options(duration_bounds=(50, 400), duration_ref=100.0)
-        ph.set_segment_duration_bounds(1.0, 400.0, ref=100.0 / nseg)
+        if self.total_duration_bounds:
+            ph.set_time_options(duration_bounds=(50, 400), duration_ref=100.0)
+        # (without the total's bounds, as in the runs that got closest: the segments' bounds alone allow
+        # 10 to 800 s, and the optimum is far from both)
+        ph.set_segment_duration_bounds(10.0 / nseg, 800.0 / nseg, ref=100.0 / nseg)
         ph.add_boundary_constraint("h", loc="final", equals=20000, ref=1.0e3, units="m")
         ph.add_boundary_constraint("aero.mach", loc="final", equals=1.0)
         ph.add_boundary_constraint("gam", loc="final", equals=0.0)
         ph.add_path_constraint("h", lower=100.0, upper=20000, ref=20000, units="m")
         ph.add_path_constraint("aero.mach", lower=0.1, upper=1.8)
-        ph.add_objective("time", loc="final", ref=1.0)
+        # dymos's ref is 1 s; here the objective is scaled like the duration (ref 100 s): with ref 1 s
+        # neither SLSQP nor IPOPT got near the optimum from the linear guess (t_f 400 s, 287 s)
+        ph.add_objective("time", loc="final", ref=self.objective_ref)
         traj.add_phase("phase0", ph)
         p = om.Problem(model=traj, reports=False)
         p.driver = driver
@@ -178,6 +188,7 @@ class Brachistochrone:
     grid_dymos = (10, 3)
     grid_ours = (10, 3, 4)
     grid_quick = (4, 3, 4)
+    control_interp = "pchip"
     STATES = {"x": ((0.0, 10.0), "m"), "y": ((10.0, 5.0), "m"), "v": ((0.0, 9.9), "m/s")}
     CONTROLS = {"theta": ((5.0, 100.5), "deg")}
     DURATION = 2.0
@@ -209,12 +220,12 @@ class Brachistochrone:
         ph.set_control_val("theta", [5.0, 100.5], units="deg")
         return p, lambda: float(p.get_val("traj.phase0.timeseries.time")[-1, 0])
 
-    def ours(self, driver, nseg, nc, steps, derivatives):
+    def ours(self, driver, nseg, nc, steps, derivatives, control_interp="pchip"):
         from mdo.transcription.phase import Phase
         from mdo.transcription.trajectory import Trajectory
         traj = Trajectory(transcription="multiple")
         ph = Phase(self.ode(), num_segments=nseg, num_control_nodes=nc, steps_per_segment=steps, method="rk4",
-                   derivatives=derivatives)
+                   derivatives=derivatives, control_interp=control_interp)
         ph.add_state("x", fix_initial=True, ref=10.0)
         ph.add_state("y", fix_initial=True, ref=10.0)
         ph.add_state("v", fix_initial=True, ref=10.0)
@@ -242,6 +253,7 @@ class Goddard:
     grid_dymos = (20, 3)
     grid_ours = (20, 3, 4)
     grid_quick = (10, 3, 4)
+    control_interp = "pchip"
     STATES = {"h": ((0.0, 10000.0), "ft"), "v": ((0.0, 0.0), "ft/s"), "m": ((3.0, 1.0), "slug")}
     CONTROLS = {"T": ((0.0, 0.0), "lbf")}
     DURATION = 40.0
@@ -273,12 +285,12 @@ class Goddard:
         ph.set_control_val("T", [0.0, 0.0], units="lbf")
         return p, lambda: float(p.get_val("traj.phase0.timeseries.h", units="ft")[-1, 0])
 
-    def ours(self, driver, nseg, nc, steps, derivatives):
+    def ours(self, driver, nseg, nc, steps, derivatives, control_interp="pchip"):
         from mdo.transcription.phase import Phase
         from mdo.transcription.trajectory import Trajectory
         traj = Trajectory(transcription="multiple")
         ph = Phase(self.ode(), num_segments=nseg, num_control_nodes=nc, steps_per_segment=steps, method="rk4",
-                   derivatives=derivatives)
+                   derivatives=derivatives, control_interp=control_interp)
         ph.add_state("h", units="ft", rate_source="h_dot", fix_initial=True, lower=0, ref=20000)
         ph.add_state("v", units="ft/s", rate_source="v_dot", fix_initial=True, lower=0, ref=1000)
         ph.add_state("m", units="slug", rate_source="m_dot", fix_initial=True, lower=1e-3, upper=3.0, ref=3)
@@ -323,17 +335,19 @@ def solve(build, driver):
 
 
 def run(problem, drivers=("slsqp", "ipopt"), grid_ours=None, grid_dymos=None, derivatives="exact", tol=1e-6,
-        max_iter=500):
+        max_iter=500, control_interp=None):
     """{driver: {"ours": figures, "dymos": figures}} for one problem (a PROBLEMS class or its name)."""
     P = PROBLEMS[problem]() if isinstance(problem, str) else problem()
     go = grid_ours or P.grid_ours
     gd = grid_dymos or P.grid_dymos
+    interp = control_interp or P.control_interp
     res = {}
     for kind in drivers:
         res[kind] = {
             "dymos": solve(lambda d: P.dymos(d, *gd), _driver(kind, tol, max_iter, ours=False)),
-            "ours": solve(lambda d: P.ours(d, *go, derivatives), _driver(kind, tol, max_iter, ours=True)),
-            "grid_ours": "/".join(map(str, go)), "grid_dymos": f"{gd[0]}x{gd[1]}"}
+            "ours": solve(lambda d: P.ours(d, *go, derivatives, interp), _driver(kind, tol, max_iter, ours=True)),
+            "grid_ours": "/".join(map(str, go)) + ("" if interp == "pchip" else f" {interp}"),
+            "grid_dymos": f"{gd[0]}x{gd[1]}"}
     return res
 
 
@@ -345,6 +359,10 @@ def main(argv=None) -> int:
     ap.add_argument("--derivatives", default="exact", choices=("exact", "fd"))
     ap.add_argument("--grid", action="append", default=[],
                     help="PROBLEM=NSEG/NC/STEPS: our grid for that problem (segments, control nodes, RK4 steps)")
+    ap.add_argument("--interp", choices=("pchip", "linear"), default=None,
+                    help="our controls' interpolation between nodes (default: each problem's)")
+    ap.add_argument("--no-warmup", action="store_true",
+                    help="no untimed warm-up solve (imports, compiled kernels, dymos's first set-up) first")
     ap.add_argument("--tol", type=float, default=1e-6)
     ap.add_argument("--max-iter", type=int, default=500)
     args = ap.parse_args(argv)
@@ -355,11 +373,13 @@ def main(argv=None) -> int:
         k, _, v = g.partition("=")
         grids[k] = tuple(int(x) for x in v.split("/"))
     drivers = tuple(filter(None, args.drivers.split(",")))
+    if not args.no_warmup:
+        run("brachistochrone", drivers[:1], Brachistochrone.grid_quick, (4, 3))
     rows = []
     for name in filter(None, args.problems.split(",")):
         P = PROBLEMS[name]
         go = grids.get(name, P.grid_quick if args.quick else P.grid_ours)
-        res = run(name, drivers, go, None, args.derivatives, args.tol, args.max_iter)
+        res = run(name, drivers, go, None, args.derivatives, args.tol, args.max_iter, args.interp)
         for kind, r in res.items():
             rows.append((name, kind, r))
             print(name, kind, {k: r[k] for k in ("grid_ours", "grid_dymos")}, r["ours"], r["dymos"], flush=True)

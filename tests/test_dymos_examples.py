@@ -20,11 +20,8 @@ _spec.loader.exec_module(B)
 
 
 def _ipopt_available():
-    try:
-        import cyipopt  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    import importlib.util as u
+    return u.find_spec("cyipopt") is not None
 
 
 def test_brachistochrone_from_a_linear_guess_agrees_with_dymos():
@@ -90,9 +87,10 @@ def _climb_propagation_vs_solve_ivp():
     return ours, dict(zip(x0, sol.y[:, -1]))
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="MinTimeClimbODE reads h in ft (the state's units, from the ODE input) "
-                                       "and gives h_dot in m/s: the propagation integrates the rate without "
-                                       "converting it to the state's units (mdo/transcription/numerics.py)")
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="MinTimeClimbODE reads h in ft (the state's units, from the ODE input) and gives h_dot "
+                          "in m/s: the propagation integrates the rate without converting it to the state's "
+                          "units (mdo/transcription/numerics.py)")
 def test_min_time_climb_propagation_matches_an_adaptive_integration_of_the_same_ode():
     ours, want = _climb_propagation_vs_solve_ivp()
     for k in want:
