@@ -19,6 +19,7 @@ import numpy as np
 from mdo.study.build import build_problem, grown_steps
 from mdo.study.spec import Study
 from mdo.transcription.guess import get_guess, set_guess, single_to_multiple
+from mdo.transcription.history import history_table
 from mdo.transcription.refine import certify, refine
 
 _log = logging.getLogger(__name__)
@@ -65,7 +66,7 @@ def payload_figures(study: Study, prob, report, solution: dict, reasons: list) -
 def nlp_path(prob, traj) -> dict:
     """The NLP's own trajectory at its path points: {"time", "phase", "segment", states, controls, ODE outputs}
     (time from the start of the first phase)."""
-    cols: dict[str, list] = {"time": [], "phase": [], "segment": []}
+    rows = []
     t0 = 0.0
     for pn, ph in traj.phases.items():
         spec, N = ph.spec, ph.numerics
@@ -82,12 +83,9 @@ def nlp_path(prob, traj) -> dict:
                 v = np.asarray(prob.get_val(f"{pn}.ode.{prom}"), dtype=float).ravel()
                 if v.size == n:
                     row[prom] = v
-        for k in row:
-            cols.setdefault(k, [np.full(len(c), np.nan) for c in cols["time"]])
-        for k in cols:
-            cols[k].append(row.get(k, np.full(n, np.nan)))
+        rows.append(row)
         t0 += float(np.sum(prob.get_val(f"{pn}.design.t_duration")))
-    return {k: np.concatenate(v) for k, v in cols.items()}
+    return history_table(rows)
 
 
 def _drop_unchecked_bounds(study: Study, traj, report) -> None:

@@ -87,8 +87,7 @@ def time_history(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20)
     """{"time", "phase", "segment", states..., controls..., ODE outputs...} on a fine grid."""
     segs = simulate(traj, guess, method, rtol, points_per_segment, chain=True)
     fed = fed_initial_times(traj, guess)
-    cols: dict[str, list] = {"time": [], "phase": [], "segment": []}
-    done: list[int] = []
+    rows = []
     for sg in segs:
         ph = traj.phases[sg["phase"]]
         N = ph.numerics
@@ -109,8 +108,19 @@ def time_history(traj, guess, method="DOP853", rtol=1e-9, points_per_segment=20)
             v = np.array(ev.output(prom), dtype=float)
             if v.shape and v.shape[0] == nt and v.ndim == 1:
                 row.setdefault(prom, v)
+        rows.append(row)
+    return history_table(rows)
+
+
+def history_table(rows: list) -> dict:
+    """Blocks of rows ({column: values}, each block with "time", "phase", "segment" first) -> one table
+    {column: all rows}; a column that some blocks lack (an output only one phase's ODE has) is NaN there."""
+    cols: dict[str, list] = {"time": [], "phase": [], "segment": []}
+    done: list[int] = []
+    for row in rows:
+        nt = len(row["time"])
         for k in row:
-            if k not in cols:  # an output only a later phase has: earlier rows are NaN
+            if k not in cols:  # a column only a later block has: earlier rows are NaN
                 cols[k] = [np.full(n, np.nan) for n in done]
         for k in cols:
             cols[k].append(row.get(k, np.full(nt, np.nan)))
