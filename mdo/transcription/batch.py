@@ -181,7 +181,7 @@ class BatchEvaluator:
                         xf, xp, up, pk, fr = N.propagate(
                             np.ascontiguousarray(x0.transpose(0, 2, 1).reshape(nx, nseg * m)),
                             U[:, lanes].transpose(0, 2, 1, 3).reshape(nu, nseg * m, nc),
-                            DT[lanes].T.reshape(nseg * m), _tile_dynamic(spec, pvals, nseg), peaks=True,
+                            DT[lanes].T.reshape(nseg * m), N.node_params(pvals, m, nseg), peaks=True,
                             flown=True, t0=(np.cumsum(DT[lanes], axis=1) - DT[lanes]).T.reshape(nseg * m))
                     fr = fr.reshape(nseg, m)
                     a = x0.transpose(2, 0, 1)
@@ -345,10 +345,3 @@ class BatchEvaluator:
         from mdo.optimize.penalty import control_link_names, is_control_continuity
         return is_control_continuity(self._rel(src), control_link_names(self.traj))
 
-
-def _tile_dynamic(spec, pvals, nseg):
-    out = {}
-    for p in spec.params:
-        v = np.asarray(pvals[p.name], dtype=float)
-        out[p.name] = np.tile(v.reshape(-1), nseg) if (p.dynamic and v.size > 1) else v
-    return out

@@ -471,13 +471,21 @@ class PhaseNumerics:
                 q = self._dense_samples(rec, rates, ud, dt, pvals, t0)
         return xf, xpath, upath, q, frac
 
-    def _tiled_params(self, pvals, nb, npts):
-        """Parameters for npts points of nb lanes laid out point-major: per-lane values repeat."""
+    def node_params(self, pvals, nb, per_lane, lanes_fastest=True):
+        """Parameters for nb lanes of per_lane nodes each: a dynamic parameter with one value per lane
+        gets one per node, the lanes varying fastest (point-major nodes: tiled) or slowest (lane-major:
+        repeated); any other value is left as it is (set_params broadcasts a single value)."""
         out = {}
         for p in self.spec.params:
             v = np.asarray(pvals[p.name], dtype=float)
-            out[p.name] = np.tile(v.ravel(), npts) if (p.dynamic and v.size == nb and nb > 1) else v
+            if p.dynamic and v.size == nb and nb > 1:
+                v = np.tile(v.ravel(), per_lane) if lanes_fastest else np.repeat(v.ravel(), per_lane)
+            out[p.name] = v
         return out
+
+    def _tiled_params(self, pvals, nb, npts):
+        """Parameters for npts points of nb lanes laid out point-major (node_params)."""
+        return self.node_params(pvals, nb, npts)
 
     def _dense_samples(self, rec, rates, ud, dt, pvals, t0=0.0):
         """The peaks' knot data from the states rec and rates (nx, steps + 1, B) at every step end
@@ -493,7 +501,7 @@ class PhaseNumerics:
         if names:
             nn = D.size * nb
             ev = evaluate_nodes(self, xd.reshape(self.nx, nn), ud.transpose(1, 0, 2).reshape(self.nu, nn),
-                                self._tiled_params(pvals, nb, D.size),
+                                self.node_params(pvals, nb, D.size),
                                 (t0 + D.tau[:, None] * np.asarray(dt, dtype=float)[None, :]).reshape(nn)
                                 if self.time_inputs else None, self._nodes_t_initial((D.size, nb)))
             outputs = node_outputs(ev, names, (D.size, nb))
@@ -757,12 +765,7 @@ class PhaseNumerics:
         points, candidate-major, then segment, then point."""
         nseg, nx, P, nb = XP.shape
         nn = nb * nseg * P
-        pv = {}
-        for p in self.spec.params:
-            v = np.asarray(pvals[p.name], dtype=float)
-            if p.dynamic:
-                v = np.repeat(v.ravel(), nseg * P) if v.size == nb else np.full(nn, v.ravel()[0])
-            pv[p.name] = v
+        pv = self.node_params(pvals, nb, nseg * P, lanes_fastest=False)
         t = ti = None
         if self.time_inputs:
             if DT is None:
