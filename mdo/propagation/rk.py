@@ -93,6 +93,16 @@ def _setup(x0, dt, plan, t0):
     return x, ah, bh, times, kr, np.empty((nx, nb)), np.empty((nx, nb)), rec
 
 
+def _outside(k, xi, domain):
+    """(B,) bool: lanes whose rates k are not all finite or whose state xi is out of the domain."""
+    bad = ~np.isfinite(k).all(axis=0)
+    if domain is not None:
+        extra = domain(xi)
+        if extra is not None:
+            bad |= extra
+    return bad
+
+
 def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPlan,
                     u: np.ndarray | None = None, t0: np.ndarray | float = 0.0, rates: np.ndarray | None = None,
                     flown: np.ndarray | None = None, domain: Callable | None = None):
@@ -116,8 +126,6 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
     returned value is finite for finite inputs. Lanes that stay in the domain get the same
     results, bit for bit, as without stopping.
     """
-    if flown is not None:
-        return _propagate_stopping(rhs, x0, dt, plan, u, t0, rates, flown, domain)
     x, ah, bh, times, kr, xs, tmp, rec = _setup(x0, dt, plan, t0)
     nx, nb = x.shape
     steps = plan.steps
@@ -127,7 +135,37 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
     multiply, add = np.multiply, np.add
     stage_list = plan._stage_list
     have_first = False
+    # Stopping lanes at the edge of the domain (the docstring's second paragraph) is a few checks per
+    # step under `check`, in the one stepping loop: a propagation without it pays only the flag tests.
+    # The checks cost a few array operations each, against a right-hand side of a few tens of
+    # microseconds, so they are made once per step, not at every stage: the domain at the
+    # evaluation at the step's start state (the first stage; for FSAL tableaux the last stage of
+    # the step before, at the same state) and finiteness of the state the step ends at. A stage
+    # that leaves the domain inside a step goes unnoticed unless it makes the step's result
+    # non-finite, which then stops the lane at the step's start. A stopped lane's rates are set to
+    # zero after every evaluation, so its stages are evaluated at its stop state (inside the
+    # domain: no non-finite values, which would send a compiled kernel to its general fallback).
+    check = flown is not None
+    any_stopped = False
+    if check:
+        stopped = np.zeros(nb, dtype=bool)
+        n_flown = np.full(nb, steps, dtype=int)
+        start = x.copy()   # the state at the start of the current step
+        prev = x.copy()    # ... and of the step before
+
+        def stop(lanes, state, n):
+            nonlocal any_stopped
+            x[:, lanes] = state[:, lanes]
+            kr[0][:, lanes] = 0.0   # an FSAL tableau's next first stage
+            n_flown[lanes] = n
+            stopped[lanes] = True
+            any_stopped = True
+
     for step in range(steps):
+        if check:
+            prev, start = start, prev
+            start[...] = x
+            out_first = out_end = None
         idx = stage_list[step]
         last = step == steps - 1
         for i in range(s):
@@ -151,6 +189,13 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
             r = rhs(xi, None if u is None else u[ti], times[ti], ki)
             if r is not ki:
                 ki[...] = r
+            if check:
+                if any_stopped:
+                    np.copyto(ki, 0.0, where=stopped)
+                if i == 0:                       # at the step's start state
+                    out_first = _outside(ki, xi, domain)
+                elif fsal and i == s - 1:        # at the step's end state (the next step's first stage)
+                    out_end = _outside(ki, xi, domain)
         if rates is not None:
             rates[:, step] = kr[0]
         if fsal and not last:
@@ -164,123 +209,31 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
             for j, c in bh:
                 multiply(c, kr[j], out=tmp)
                 add(x, tmp, out=x)
-        pos = rec_pos.get(step + 1)
-        if pos is not None:
-            rec[:, pos] = x
-    for n, first in plan._rec_repeats:
-        rec[:, n] = rec[:, first]
-    if rates is not None:
-        if plan.tau[-1] != 1.0:
-            raise InputError(f"{plan.tableau.name}: no stage at the segment end, so the end rate's "
-                             "controls are not interpolated", key="method")
-        rates[:, steps] = rhs(x, None if u is None else u[-1], times[-1], tmp)  # tmp: a contiguous buffer
-    return x, rec
-
-
-def _outside(k, xi, domain):
-    """(B,) bool: lanes whose rates k are not all finite or whose state xi is out of the domain."""
-    bad = ~np.isfinite(k).all(axis=0)
-    if domain is not None:
-        extra = domain(xi)
-        if extra is not None:
-            bad |= extra
-    return bad
-
-
-def _propagate_stopping(rhs, x0, dt, plan, u, t0, rates, flown, domain):
-    """propagate_fixed with lanes stopped at the edge of the domain (see there). Kept apart from
-    the plain loop so that the hot path without stopping pays nothing for it.
-
-    The checks cost a few array operations each, against a right-hand side of a few tens of
-    microseconds, so they are made once per step, not at every stage: the domain at the
-    evaluation at the step's start state (the first stage; for FSAL tableaux the last stage of
-    the step before, at the same state) and finiteness of the state the step ends at. A stage
-    that leaves the domain inside a step goes unnoticed unless it makes the step's result
-    non-finite, which then stops the lane at the step's start. A stopped lane's rates are set to
-    zero after every evaluation, so its stages are evaluated at its stop state (inside the
-    domain: no non-finite values, which would send a compiled kernel to its general fallback).
-    """
-    x, ah, bh, times, kr, xs, tmp, rec = _setup(x0, dt, plan, t0)
-    nx, nb = x.shape
-    steps = plan.steps
-    s = plan.tableau.stages
-    rec_pos = plan._rec_pos
-    fsal = plan.fsal
-    multiply, add = np.multiply, np.add
-    stage_list = plan._stage_list
-    have_first = False
-    stopped = np.zeros(nb, dtype=bool)
-    any_stopped = False
-    n_flown = np.full(nb, steps, dtype=int)
-    start = x.copy()   # the state at the start of the current step
-    prev = x.copy()    # ... and of the step before
-
-    def stop(lanes, state, n):
-        nonlocal any_stopped
-        x[:, lanes] = state[:, lanes]
-        kr[0][:, lanes] = 0.0   # an FSAL tableau's next first stage
-        n_flown[lanes] = n
-        stopped[lanes] = True
-        any_stopped = True
-
-    for step in range(steps):
-        prev, start = start, prev
-        start[...] = x
-        idx = stage_list[step]
-        last = step == steps - 1
-        out_first = out_end = None
-        for i in range(s):
-            if i == 0 and have_first:
-                continue
-            if fsal and i == s - 1 and last:
-                break
-            row = ah[i]
-            if i == 0 or not row:
-                xi = x
-            else:
-                j, c = row[0]
-                multiply(c, kr[j], out=xs)
-                add(x, xs, out=xs)
-                for j, c in row[1:]:
-                    multiply(c, kr[j], out=tmp)
-                    add(xs, tmp, out=xs)
-                xi = xs
-            ti = idx[i]
-            ki = kr[i]
-            r = rhs(xi, None if u is None else u[ti], times[ti], ki)
-            if r is not ki:
-                ki[...] = r
+        if check:
+            if out_end is None:
+                out_end = ~np.isfinite(x).all(axis=0)
             if any_stopped:
-                np.copyto(ki, 0.0, where=stopped)
-            if i == 0:                       # at the step's start state
-                out_first = _outside(ki, xi, domain)
-            elif fsal and i == s - 1:        # at the step's end state (the next step's first stage)
-                out_end = _outside(ki, xi, domain)
-        if rates is not None:
-            rates[:, step] = kr[0]
-        if fsal and not last:
-            x, xs = xs, x
-            kr[0], kr[s - 1] = kr[s - 1], kr[0]
-            have_first = True
-        else:
-            for j, c in bh:
-                multiply(c, kr[j], out=tmp)
-                add(x, tmp, out=x)
-        if out_end is None:
-            out_end = ~np.isfinite(x).all(axis=0)
-        if any_stopped:
-            if out_first is not None:
-                out_first &= ~stopped
-            out_end &= ~stopped
-        if out_first is not None and out_first.any():
-            # the step's start is out: back to the start of the step before
-            stop(out_first, prev, max(step - 1, 0))
-            out_end &= ~out_first
-        if out_end.any():
-            stop(out_end, start, step)
+                if out_first is not None:
+                    out_first &= ~stopped
+                out_end &= ~stopped
+            if out_first is not None and out_first.any():
+                # the step's start is out: back to the start of the step before
+                stop(out_first, prev, max(step - 1, 0))
+                out_end &= ~out_first
+            if out_end.any():
+                stop(out_end, start, step)
         pos = rec_pos.get(step + 1)
         if pos is not None:
             rec[:, pos] = x
+    if not check:
+        for n, first in plan._rec_repeats:
+            rec[:, n] = rec[:, first]
+        if rates is not None:
+            if plan.tau[-1] != 1.0:
+                raise InputError(f"{plan.tableau.name}: no stage at the segment end, so the end rate's "
+                                 "controls are not interpolated", key="method")
+            rates[:, steps] = rhs(x, None if u is None else u[-1], times[-1], tmp)  # tmp: a contiguous buffer
+        return x, rec
     end_rate = rates[:, steps] if rates is not None else tmp
     if plan.tau[-1] == 1.0:
         r = rhs(x, None if u is None else u[-1], times[-1], end_rate)
