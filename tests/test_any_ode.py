@@ -5,7 +5,7 @@ import numpy as np
 import openmdao.api as om
 import pytest
 
-from mdo.transcription.guess import set_guess, single_to_multiple
+from mdo.transcription.guess import get_guess, set_guess, single_to_multiple
 from mdo.transcription.history import time_history
 from mdo.transcription.phase import Phase
 from mdo.transcription.refine import refine
@@ -362,3 +362,49 @@ def test_set_initial_state_is_the_first_phases_initial_state(transcription):
     p.run_model()
     # x' = u = 1 from x(0) = 3
     np.testing.assert_allclose(p.get_val("p.propagate.x_final:x"), [3.5, 4.0], rtol=1e-14)
+
+
+class FeetAndMetres(om.ExplicitComponent):
+    """x' = u with x read in ft and its rate given in m/s (as dymos's MinTimeClimbODE reads h in ft and gives
+    h_dot in m/s): the rate must be converted to the state's units."""
+
+    def initialize(self):
+        self.options.declare("num_nodes", types=int)
+
+    def setup(self):
+        nn = self.options["num_nodes"]
+        self.add_input("x", shape=(nn,), units="ft")
+        self.add_input("u", shape=(nn,), units="m/s")
+        self.add_output("xdot", shape=(nn,), units="m/s", tags=["dymos.state_rate_source:x"])
+        ar = np.arange(nn)
+        self.declare_partials("xdot", "u", rows=ar, cols=ar, val=1.0)
+
+    def compute(self, inputs, outputs):
+        outputs["xdot"] = inputs["u"]
+
+
+@pytest.mark.parametrize("transcription,derivatives", [("multiple", "exact"), ("multiple", "fd"),
+                                                       ("single", "fd")])
+def test_a_rate_in_other_units_than_its_state_is_converted(transcription, derivatives):
+    """Minimum time to x = 1000 ft at u <= 1 m/s: T = 304.8 s (1000 s if the m/s were taken as ft/s)."""
+    traj = Trajectory(transcription=transcription)
+    ph = Phase(FeetAndMetres, num_segments=2, num_control_nodes=3, steps_per_segment=4, derivatives=derivatives)
+    ph.add_state("x", fix_initial=True)
+    ph.add_control("u", lower=0.1, upper=1.0, val=0.5)
+    ph.set_segment_duration_bounds(10.0, 1000.0)
+    ph.add_boundary_constraint("x", loc="final", equals=1000.0)
+    traj.add_phase("p", ph)
+    traj.set_objective(time_weight=1.0)
+    p = om.Problem(model=traj, reports=False)
+    p.driver = om.ScipyOptimizeDriver(optimizer="SLSQP", tol=1e-10, disp=False)
+    p.setup()
+    p.set_val("p.design.t_duration", [200.0, 200.0])
+    if transcription == "multiple":
+        p.set_val("p.design.states:x", [0.0, 500.0])
+    else:
+        p.set_val("p.initial_states:x", 0.0)
+    p.run_driver()
+    assert p.driver.result.success
+    assert p.get_val("p.design.t_duration").sum() == pytest.approx(304.8, rel=1e-8)
+    # the adaptive re-propagation converts the rate too
+    assert refine(traj, get_guess(p, traj)).final_state["p"]["x"] == pytest.approx(1000.0, rel=1e-6)

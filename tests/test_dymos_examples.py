@@ -87,19 +87,16 @@ def _climb_propagation_vs_solve_ivp():
     return ours, dict(zip(x0, sol.y[:, -1]))
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="MinTimeClimbODE reads h in ft (the state's units, from the ODE input) and gives h_dot "
-                          "in m/s: the propagation integrates the rate without converting it to the state's "
-                          "units (mdo/transcription/numerics.py)")
 def test_min_time_climb_propagation_matches_an_adaptive_integration_of_the_same_ode():
+    # MinTimeClimbODE reads h in ft (the state's units, from the ODE input) and gives h_dot in m/s: the
+    # rate is converted to the state's units (it was integrated 3.28x too slowly)
     ours, want = _climb_propagation_vs_solve_ivp()
     for k in want:
         assert ours[k] == pytest.approx(want[k], rel=1e-6, abs=1e-3), k
 
 
 _CLIMB = ("the climb does not converge from the linear guess (docs/dymos-examples.md): SLSQP stops on "
-          "incompatible linearised constraints, IPOPT stalls at a dual infeasibility near 1e-3; and the "
-          "propagation does not convert h_dot (m/s) to h's units (ft)")
+          "incompatible linearised constraints, IPOPT stalls at a dual infeasibility near 1e-3")
 _GODDARD = {"slsqp": "SLSQP converges neither dymos's nor our Goddard rocket from the linear guess",
             "ipopt": "IPOPT reaches dymos's h_f to 2e-4 but does not converge in 500 iterations"}
 

@@ -63,7 +63,8 @@ class SingleODE:
         with np.errstate(all="ignore"):
             self.rhs(np.asarray(x, dtype=float).reshape(-1, 1), np.asarray(u, dtype=float).reshape(-1, 1), None, out)
         self.nfev += 1
-        return out[:, 0]
+        fac = self.N.rate_factors()
+        return out[:, 0] if fac is None else out[:, 0] * fac[:, 0]
 
     def outputs(self, names):
         return {n: float(np.asarray(self.ev.output(n)).ravel()[0]) for n in names}

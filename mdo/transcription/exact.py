@@ -109,6 +109,8 @@ class SegmentTangents:
         feeds = [(i, ev._targets[s.name]) for i, s in enumerate(states) if s.in_ode]
         cfeeds = [(j, ev._targets[c]) for j, c in enumerate(controls)]
 
+        rfac = N.rate_factors()
+
         def fj(X, u, t):
             k = rhs(X, u, t, kbuf)  # sets the time inputs too
             for rows, src in ((feeds, X), (cfeeds, u)):
@@ -117,6 +119,8 @@ class SegmentTangents:
                     for d, key, fac, off in targets:
                         d[key] = v if (fac == 1.0 and off == 0.0) else (v + off) * fac
             F = jac.evaluate(computed=True)
+            if rfac is not None:
+                F = F * rfac[:, :, None]  # rows: the rates in the states' units
             return (np.array(k, dtype=float),) + self._split(jac, F, param_derivs)
 
         # the controls and their tangents at the stage, path and dense times

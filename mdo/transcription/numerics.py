@@ -21,6 +21,7 @@ import contextlib
 import logging
 
 import numpy as np
+from openmdao.utils.units import unit_conversion
 
 from mdo.errors import InputError
 from mdo.propagation.fast_ode import FastODECache
@@ -80,7 +81,6 @@ def _convert(item, kind, given, units, values, scales):
     item.given_units = None, so a second conversion (a rebuilt PhaseNumerics) does nothing."""
     if given is None:
         return
-    from openmdao.utils.units import unit_conversion
     try:
         fac, off = unit_conversion(given, units)
     except (KeyError, ValueError, TypeError, AttributeError):
@@ -181,6 +181,12 @@ class PhaseNumerics:
                                  key=f"states.{s.name}.rate_source")
             s.units = ins[s.name]["units"] if s.name in ins else _rate_units(outs[s.rate_source])
             s.in_ode = s.name in ins
+            # the rate source's units times s need not be the state's (the ODE input's): dymos's
+            # MinTimeClimbODE reads h in ft and gives h_dot in m/s. The rate is scaled to the state's.
+            s.rate_factor = 1.0
+            ru = _rate_units(outs[s.rate_source])
+            if s.in_ode and ru is not None and s.units is not None and ru != s.units:
+                s.rate_factor = float(unit_conversion(ru, s.units)[0])
         for c in spec.controls:
             if c.name not in ins:
                 raise InputError(f"control {c.name!r} is not an input of {spec.ode_class.__name__}; "
@@ -205,7 +211,6 @@ class PhaseNumerics:
                 fac, off = (1.0, 0.0)
                 units = ins[name]["units"]
                 if units is not None and units != "s":
-                    from openmdao.utils.units import unit_conversion
                     fac, off = unit_conversion("s", units)
                 self.time_inputs.append((name, fac, off))
         known = set(spec.state_names) | set(spec.control_names) | set(outs)
@@ -294,9 +299,22 @@ class PhaseNumerics:
                 def rhs(x, u, t, out):  # the stage times t are times since the phase's start
                     set_time(ev, t)
                     return kernel(x, u, t, out)
+            fac = self.rate_factors()
+            if fac is not None:
+                unscaled = rhs
+
+                def rhs(x, u, t, out):
+                    k = unscaled(x, u, t, out)
+                    k *= fac
+                    return k
             r = (ev, rhs)
             self._rhs_cache[nb] = r
         return r
+
+    def rate_factors(self):
+        """(nx, 1) factors from each rate source's units times s to its state's units; None if all are 1."""
+        f = np.array([getattr(s, "rate_factor", 1.0) for s in self.spec.states])
+        return None if np.all(f == 1.0) else f[:, None]
 
     def _domain(self, ev):
         """domain(x) -> (B,) bool, lanes outside the domain_checks at the stage just evaluated by
