@@ -48,7 +48,11 @@ class LaneLayout:
         self.z, self.zgroup, self.nz = self._offsets(zb)
         y, self.ygroup, self.ny = self._offsets(yb)
         self.flown = y.pop(None)[0]
-        self.y = y
+        # keyed state by state (the component declares its partials in this order, and OpenMDAO's
+        # total sparsity, found at randomised points, and so the total coloring follow that order)
+        order = [f"{kind}:{s.name}" for s in states
+                 for kind in (("states", "x_final", "path:states") if single else ("x_final", "path:states"))]
+        self.y = {name: y[name] for name in order + [n for n in y if n not in order]}
         #: where the peaks' block starts (raw or reduced)
         self.raw_base = self.ygroup["peaks"].start
         #: the raw lane outputs' length: the peaks' knot data (K knots each: values and slopes)
