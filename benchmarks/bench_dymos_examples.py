@@ -40,6 +40,7 @@ import numpy as np  # noqa: E402
 import openmdao.api as om  # noqa: E402
 
 from mdo.blas_threads import limit_blas_threads  # noqa: E402
+from mdo.transcription.guess import set_linear_guess  # noqa: E402
 from mdo.workdir import use_temporary_workdir  # noqa: E402
 
 use_temporary_workdir()  # OpenMDAO's <problem>_out folders (colouring files) out of the working tree
@@ -47,28 +48,6 @@ limit_blas_threads()  # one BLAS thread, as the platform's own runs have (mdo.bl
 
 
 # ------------------------------------------------------------------------------------------- the guess
-def set_linear_guess(prob, traj, phase, t_duration, states, controls=None, t_initial=0.0):
-    """A dymos-style linear first guess in multiple shooting: each segment's initial state, each control
-    node and the segment durations from values at the phase's two ends, interpolated linearly in time
-    (what dymos's `set_state_val(name, [v0, v1])` does at its nodes). states / controls: {name: ((v0, v1),
-    units)} in the given units (None: the variable's own). The segments get equal durations.
-
-    (The platform has no such call yet: this uses only its public variables, `design.states:*`,
-    `design.controls:*` and `design.t_duration`.)"""
-    from mdo.transcription.controls import cgl_nodes
-    pre = (traj.pathname + "." if traj.pathname else "") + phase + "."
-    spec = traj.phases[phase].spec
-    n = spec.num_segments
-    f_seg = np.arange(n) / n                                   # each segment's start, fraction of the phase
-    f_node = (np.arange(n)[:, None] + cgl_nodes(spec.num_control_nodes)[None, :]) / n
-    for name, ((a, b), units) in states.items():
-        prob.set_val(pre + f"design.states:{name}", a + (b - a) * f_seg, units=units)
-    for name, ((a, b), units) in (controls or {}).items():
-        prob.set_val(pre + f"design.controls:{name}", a + (b - a) * f_node, units=units)
-    prob.set_val(pre + "design.t_duration", np.full(n, t_duration / n), units="s")
-    del t_initial  # the phases here start at 0 s (Phase(initial_time=...))
-
-
 def _driver(kind, tol, max_iter, ours):
     from mdo.optimize.gradient import BackoffScipyDriver
     from mdo.optimize.ipopt import IpoptDriver

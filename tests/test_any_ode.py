@@ -408,3 +408,32 @@ def test_a_rate_in_other_units_than_its_state_is_converted(transcription, deriva
     assert p.get_val("p.design.t_duration").sum() == pytest.approx(304.8, rel=1e-8)
     # the adaptive re-propagation converts the rate too
     assert refine(traj, get_guess(p, traj)).final_state["p"]["x"] == pytest.approx(1000.0, rel=1e-6)
+
+
+@pytest.mark.parametrize("transcription", ["multiple", "single"])
+def test_a_linear_guess_solves_the_minimum_time_push(transcription):
+    """dymos's set_state_val(name, [v0, v1]) form of a start, then the NLP: T = 1 (x = 1 from rest, |u| <= 1)."""
+    from mdo.errors import InputError
+    from mdo.transcription.guess import set_linear_guess
+    traj = Trajectory(transcription=transcription)
+    ph = Phase(Push, num_segments=3, num_control_nodes=3, steps_per_segment=4)
+    ph.add_state("x", fix_initial=True)
+    ph.add_control("u", lower=-1.0, upper=1.0)
+    ph.set_segment_duration_bounds(0.05, 2.0)
+    ph.add_boundary_constraint("x", loc="final", equals=1.0)
+    traj.add_phase("p", ph)
+    traj.set_objective(time_weight=1.0)
+    p = om.Problem(model=traj, reports=False)
+    p.driver = om.ScipyOptimizeDriver(optimizer="SLSQP", tol=1e-10, disp=False)
+    p.setup()
+    set_linear_guess(p, traj, "p", 3.0, states={"x": ((0.0, 100.0), "cm")}, controls={"u": ((0.2, 0.6), None)})
+    np.testing.assert_allclose(p.get_val("p.design.t_duration"), [1.0, 1.0, 1.0])
+    if transcription == "multiple":
+        np.testing.assert_allclose(p.get_val("p.design.states:x"), [0.0, 1 / 3, 2 / 3], rtol=1e-12)
+    u = p.get_val("p.design.controls:u")
+    assert u[0, 0] == pytest.approx(0.2) and u[-1, -1] == pytest.approx(0.6) and u[1, 0] == pytest.approx(0.2 + 0.4 / 3)
+    with pytest.raises(InputError, match="no state or control 'y'"):
+        set_linear_guess(p, traj, "p", 3.0, states={"y": ((0.0, 1.0), None)})
+    p.run_driver()
+    assert p.driver.result.success
+    assert p.get_val("p.design.t_duration").sum() == pytest.approx(1.0, abs=1e-8)

@@ -35,8 +35,8 @@ def test_brachistochrone_from_a_linear_guess_agrees_with_dymos():
 
 
 def test_the_linear_guess_interpolates_the_ends_at_each_segment_start():
-    """set_linear_guess: segment k of n starts at v0 + (v1 - v0) k / n (in the given units), the controls at
-    their Chebyshev nodes likewise, equal segment durations."""
+    """mdo.transcription.guess.set_linear_guess: segment k of n starts at v0 + (v1 - v0) k / n (in the given
+    units), the controls at their Chebyshev nodes likewise, equal segment durations."""
     from openmdao.core.driver import Driver
     P = B.MinTimeClimb()
     prob, _ = P.ours(Driver(), 4, 3, 2, "exact")

@@ -107,6 +107,37 @@ def single_to_multiple(traj, guess) -> dict:
     return g
 
 
+def set_linear_guess(prob, traj, phase: str, duration: float, states: dict, controls: dict | None = None,
+                     duration_units: str = "s", prefix=None) -> None:
+    """A dymos-style linear first guess of one phase, set into `prob`: the state and control values at the
+    phase's two ends, interpolated linearly in time (what dymos's `set_state_val(name, [v0, v1])` does at its
+    nodes), and equal segment durations summing to `duration`.
+
+    states / controls: {name: ((v0, v1), units)}, units those of the numbers given (None: the variable's own).
+    Multiple shooting takes each segment's initial state from the line; single shooting flies from the
+    phase's first state, so only v0 of a state is used there (and only where the phase's initial state is an
+    input of the problem: the first phase's)."""
+    from mdo.transcription.controls import cgl_nodes
+
+    pre = _prefix(traj, prefix) + phase + "."
+    spec = traj.phases[phase].spec
+    n = spec.num_segments
+    known = {s.name for s in spec.states}
+    for name in list(states) + list(controls or {}):
+        if name not in known and name not in {c.name for c in spec.controls}:
+            raise InputError(f"phase {phase!r} has no state or control {name!r}", key=f"{phase}.{name}")
+    f_seg = np.arange(n) / n  # each segment's start, as a fraction of the phase
+    f_node = (np.arange(n)[:, None] + cgl_nodes(spec.num_control_nodes)[None, :]) / n
+    for name, ((a, b), units) in states.items():
+        if traj.transcription == "multiple":
+            prob.set_val(pre + f"design.states:{name}", a + (b - a) * f_seg, units=units)
+        elif traj.phases[phase].is_first:
+            prob.set_val(pre + f"initial_states:{name}", a, units=units)
+    for name, ((a, b), units) in (controls or {}).items():
+        prob.set_val(pre + f"design.controls:{name}", a + (b - a) * f_node, units=units)
+    prob.set_val(pre + "design.t_duration", np.full(n, duration / n), units=duration_units)
+
+
 def _prefix(traj, prefix):
     if prefix is not None:
         return prefix
