@@ -287,14 +287,15 @@ def _slsqp_elastic(counted: _Counted, layout, x0, lower, upper, ftol, at, jacobi
 
     The control-continuity equalities (the layout's w_alpha rows: control jumps and control links) stay
     hard, as SNOPT keeps linear constraints out of its elastic mode: they are linear in the control nodes
-    and can always be met inside the bounds. Relaxed, the search trades them for the other violations
+    and can be met inside the bounds (where the bounds of linked controls overlap). Relaxed, the search trades them for the other violations
     (a 25 deg jump in alpha for a few m/s of final speed on the ascent) and ends far from any feasible
     point.
     """
     d = x0.size
     eq = layout.is_equality
-    hard_r = np.flatnonzero(eq & layout.continuity)
-    rows = np.flatnonzero((eq | np.isfinite(layout.lower) | np.isfinite(layout.upper)) & ~(eq & layout.continuity))
+    hard = eq & layout.continuity
+    hard_r = np.flatnonzero(hard)
+    rows = np.flatnonzero((eq | np.isfinite(layout.lower) | np.isfinite(layout.upper)) & ~hard)
     m = rows.size
     w = layout.weights[rows]
     lo_r = rows[~eq[rows] & np.isfinite(layout.lower[rows])]
