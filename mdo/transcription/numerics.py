@@ -649,10 +649,17 @@ class PhaseNumerics:
         """Central differences; one-sided into the bounds (side +1: forward, -1: backward) where
         the two one-sided differences disagree, that is at a kink. Where they agree the function
         is smooth there and the central difference is the more accurate.
+        A perturbed copy that failed (non-finite) gives the one-sided difference with the other
+        copy, and a column whose two copies both failed is zero, so that one failed copy never
+        ends a solve at an accepted point (the driver has no other derivative to use there).
         y0 (..., ny); yp, ym (..., nz, ny); h, side (..., nz)."""
         h = h[..., None]
-        central = (yp - ym) / (2.0 * h)
-        if not side.any():
+        with np.errstate(invalid="ignore"):
+            central = (yp - ym) / (2.0 * h)
+        bad_p = ~np.isfinite(yp).all(axis=-1)[..., None]
+        bad_m = ~np.isfinite(ym).all(axis=-1)[..., None]
+        failed = bad_p.any() or bad_m.any()
+        if not side.any() and not failed:
             return central
         with np.errstate(invalid="ignore"):
             fwd = (yp - y0[..., None, :]) / h
@@ -660,7 +667,10 @@ class PhaseNumerics:
             size = np.maximum(np.abs(fwd).max(axis=-1), np.abs(bwd).max(axis=-1))
             kink = np.abs(fwd - bwd).max(axis=-1) > _KINK_REL * size
         s = np.where(kink, side, 0.0)[..., None]
-        return np.where(s > 0, fwd, np.where(s < 0, bwd, central))
+        out = np.where(s > 0, fwd, np.where(s < 0, bwd, central))
+        if failed:
+            out = np.where(bad_p, np.where(bad_m, 0.0, bwd), np.where(bad_m, fwd, out))
+        return out
 
     def ms_jacobian(self, z, pvals, param_derivs=(), t0=None):
         """Central differences of every segment, all perturbed copies in one batch.
