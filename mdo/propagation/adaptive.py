@@ -43,13 +43,10 @@ class SingleODE:
 
     def __init__(self, numerics):
         self.N = numerics
-        self.ev = numerics.cache.get(1)
-        spec = numerics.spec
-        # the propagators' kernel at one node (compiled where the components allow): after a
-        # call, outputs() reads that call's values
-        self.rhs = self.ev.kernel([s.name if s.in_ode else None for s in spec.states],
-                                  [c.name for c in spec.controls], [s.rate_source for s in spec.states])
-        self.nx = len(spec.states)
+        # the propagators' own right-hand side at one node (compiled where the components allow; the time
+        # inputs and the rates' units handled there): after a call, outputs() reads that call's values
+        self.ev, self.rhs = numerics._rhs(1)
+        self.nx = len(numerics.spec.states)
         self.nfev = 0
 
     def set_params(self, pvals):
@@ -57,14 +54,13 @@ class SingleODE:
 
     def __call__(self, x, u, t=None):
         """t: the time since the phase's start (s), for an ODE with time inputs."""
-        if t is not None and self.N.time_inputs:
-            self.N.set_time(self.ev, np.array([float(t)]))
         out = np.empty((self.nx, 1))
+        tt = None if t is None else np.array([float(t)])
         with np.errstate(all="ignore"):
-            self.rhs(np.asarray(x, dtype=float).reshape(-1, 1), np.asarray(u, dtype=float).reshape(-1, 1), None, out)
+            k = self.rhs(np.asarray(x, dtype=float).reshape(-1, 1), np.asarray(u, dtype=float).reshape(-1, 1), tt,
+                         out)
         self.nfev += 1
-        fac = self.N.rate_factors()
-        return out[:, 0] if fac is None else out[:, 0] * fac[:, 0]
+        return np.asarray(k)[:, 0]
 
     def outputs(self, names):
         return {n: float(np.asarray(self.ev.output(n)).ravel()[0]) for n in names}
