@@ -178,7 +178,9 @@ class PropagationComp(om.ExplicitComponent):
                 except InputError:
                     break  # the ODE offers no partials of its own to fall back on
             try:
-                res = method(z, pv, self._derivs, starts)
+                # differences leave failed copies non-finite here, so that the exact sensitivities get
+                # their turn; filled one-sided only when nothing better is left (below)
+                res = method(z, pv, self._derivs, starts, **({} if method == exact else {"fill_failed": False}))
             except om.AnalysisError as exc:
                 error = exc
                 continue
@@ -189,7 +191,10 @@ class PropagationComp(om.ExplicitComponent):
                 return res
             last = res
         if last is not None:
-            return last  # non-finite: compute_partials says so
+            try:
+                return fd(z, pv, self._derivs, starts)  # failed copies filled one-sided
+            except om.AnalysisError:
+                return last  # non-finite: compute_partials says so
         raise om.AnalysisError(f"{self.pathname}: propagation derivatives failed: {error}") from error
 
     @staticmethod

@@ -645,20 +645,21 @@ class PhaseNumerics:
         return side
 
     @staticmethod
-    def _differences(y0, yp, ym, h, side):
+    def _differences(y0, yp, ym, h, side, fill_failed=True):
         """Central differences; one-sided into the bounds (side +1: forward, -1: backward) where
         the two one-sided differences disagree, that is at a kink. Where they agree the function
         is smooth there and the central difference is the more accurate.
-        A perturbed copy that failed (non-finite) gives the one-sided difference with the other
-        copy, and a column whose two copies both failed is zero, so that one failed copy never
-        ends a solve at an accepted point (the driver has no other derivative to use there).
+        With fill_failed, a perturbed copy that failed (non-finite) gives the one-sided difference
+        with the other copy, and a column whose two copies both failed is zero, so that one failed
+        copy never ends a solve at an accepted point; without, such columns stay non-finite (for a
+        caller that has a better fallback: the exact sensitivities).
         y0 (..., ny); yp, ym (..., nz, ny); h, side (..., nz)."""
         h = h[..., None]
         with np.errstate(invalid="ignore"):
             central = (yp - ym) / (2.0 * h)
         bad_p = ~np.isfinite(yp).all(axis=-1)[..., None]
         bad_m = ~np.isfinite(ym).all(axis=-1)[..., None]
-        failed = bad_p.any() or bad_m.any()
+        failed = fill_failed and (bad_p.any() or bad_m.any())
         if not side.any() and not failed:
             return central
         with np.errstate(invalid="ignore"):
@@ -672,8 +673,9 @@ class PhaseNumerics:
             out = np.where(bad_p, np.where(bad_m, 0.0, bwd), np.where(bad_m, fwd, out))
         return out
 
-    def ms_jacobian(self, z, pvals, param_derivs=(), t0=None):
-        """Central differences of every segment, all perturbed copies in one batch.
+    def ms_jacobian(self, z, pvals, param_derivs=(), t0=None, fill_failed=True):
+        """Central differences of every segment, all perturbed copies in one batch (failed copies as
+        `_differences` says).
 
         Returns y (nseg, ny), J (nseg, ny, nz) and, per parameter name in
         param_derivs, Jp (nseg, ny, size). t0 (nseg,): each segment's start time since the
@@ -698,7 +700,7 @@ class PhaseNumerics:
         y0 = Y[:nseg]
         Yp = Y[nseg:nseg + nseg * nz * 2].reshape(nseg, nz, 2, -1)
         side = self._control_sides(z, h)
-        J = self._differences(y0, Yp[:, :, 0], Yp[:, :, 1], h, side).transpose(0, 2, 1)
+        J = self._differences(y0, Yp[:, :, 0], Yp[:, :, 1], h, side, fill_failed).transpose(0, 2, 1)
         Jp = self._param_jacobian(lambda pv: self.ms_eval_lanes(z, pv, raw=True, t0=t0), pvals, param_derivs)
         if timed:
             Yt = Y[nseg + nseg * nz * 2:]
