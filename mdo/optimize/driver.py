@@ -53,6 +53,9 @@ model units), `driver.set_cluster(rank)`, which puts a cluster's best point in
 the model so that a gradient driver can start from it, and
 `driver.cluster_guesses(traj, n)`, the first n clusters as
 (cluster dict, first-guess dict of `mdo.transcription.guess`) pairs.
+
+The design space (bounds, units, initial points) is in `mdo.optimize.aidea_driver_design`, the
+evaluation of candidates in `mdo.optimize.aidea_driver_evaluation`.
 """
 from __future__ import annotations
 
@@ -68,8 +71,9 @@ from openmdao.utils.mpi import MPI
 
 from mdo.errors import InputError
 from mdo.optimize.aidea import AIDEAResult, aidea
+from mdo.optimize.aidea_driver_design import _DesignSpace
+from mdo.optimize.aidea_driver_evaluation import _Evaluation
 from mdo.optimize.options import PRESETS, AIDEAOptions
-from mdo.optimize.penalty import PenaltyLayout, continuity_rule, scale as _scale, scaled_bounds
 from mdo.parallel import MPIExecutor, SerialExecutor
 
 log = logging.getLogger(__name__)
@@ -100,15 +104,7 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _unscale(v, meta):
-    if meta.get("total_scaler") is not None:
-        v = v / meta["total_scaler"]
-    if meta.get("total_adder") is not None:
-        v = v - meta["total_adder"]
-    return v
-
-
-class AIDEADriver(Driver):
+class AIDEADriver(_DesignSpace, _Evaluation, Driver):
     """Adaptive inflationary differential evolution as an OpenMDAO driver (see the module docstring)."""
 
     def __init__(self, **kwargs):
@@ -199,166 +195,6 @@ class AIDEADriver(Driver):
                 recorder.record_on_process = pc.rank < n_groups
         super()._setup_recording()
 
-    # --- set-up of one run ------------------------------------------------------------------------
-    def _bounds(self):
-        lower, upper, self._layout = [], [], []
-        i = 0
-        for name, meta in self._designvars.items():
-            size = meta["size"]
-            lo, hi, _ = scaled_bounds(meta, size)
-            # OpenMDAO marks a missing bound with inf or with its 1e30 sentinel
-            if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-                raise InputError(f"finite lower and upper bounds expected for AIDEA, found lower={meta['lower']},"
-                                 f" upper={meta['upper']}", key=f"design variable {name}")
-            lower.append(lo)
-            upper.append(hi)
-            self._layout.append((name, slice(i, i + size)))
-            i += size
-        return np.concatenate(lower), np.concatenate(upper)
-
-    def _prepare_responses(self):
-        if len(self._objs) != 1:
-            raise InputError(f"AIDEA needs exactly one objective, found {list(self._objs)}", key="objective")
-        self._obj_name = next(iter(self._objs))
-        if self._objs[self._obj_name]["size"] != 1:
-            raise InputError(f"a scalar objective expected, found size {self._objs[self._obj_name]['size']}",
-                             key=f"objective {self._obj_name}")
-        w_beta = float(self.options["penalty_weight"])
-        w_alpha = self.options["continuity_weight"]
-        self.penalty = PenaltyLayout.from_meta(self._cons, w_beta if w_alpha is None else float(w_alpha), w_beta,
-                                               continuity_rule(self._problem().model))
-
-    # --- finding the batch evaluator ----------------------------------------------------------------
-    def _response_names(self) -> set:
-        return {self._obj_name, *self._cons}
-
-    def _find_batch_evaluator(self):
-        """The model, or the outermost subsystem, with evaluate_design_batch whose responses cover the driver's.
-
-        A Trajectory tells its responses without evaluating (its batch evaluator's `responses`); any other
-        candidate subsystem is probed once at the current design point (not counted in the budget).
-        """
-        model = self._problem().model
-        if callable(getattr(model, "evaluate_design_batch", None)):
-            return model
-        need = self._response_names()
-        for sub in model.system_iter(recurse=True):
-            if not callable(getattr(sub, "evaluate_design_batch", None)):
-                continue
-            batch = getattr(sub, "batch", None)
-            if batch is not None and callable(getattr(batch, "responses", None)):
-                covered = need <= set(batch.responses())
-            else:
-                covered = self._probe(sub, need)
-            if covered:
-                log.info("AIDEA driver: batch evaluation by subsystem %r", sub.pathname)
-                return sub
-            log.info("AIDEA driver: subsystem %r has evaluate_design_batch but does not compute every response "
-                     "of the driver; not used", sub.pathname)
-        return None
-
-    def _probe(self, sub, need) -> bool:
-        x = self._current_point()
-        dv = {name: _unscale(x[s], self._designvars[name])[None, :] for name, s in self._layout}
-        try:
-            return need <= set(sub.evaluate_design_batch(dv))
-        except Exception as err:
-            log.debug("probe of %s's batch evaluator failed: %s", sub.pathname, err)
-            return False
-
-    def _current_point(self) -> np.ndarray:
-        vals = self.get_design_var_values(driver_scaling=True)
-        return np.concatenate([np.ravel(vals[name]) for name, _ in self._layout]).astype(float)
-
-    # --- evaluation: rows [objective, constraint vector], driver-scaled -------------------------------
-    def _rows(self, obj, cons, n: int) -> np.ndarray:
-        g = self.penalty.flatten(cons, n)
-        return np.hstack([np.asarray(obj, dtype=float).reshape(n, 1), g])
-
-    def _eval_batch_model(self, x: np.ndarray) -> np.ndarray:
-        dv = {name: _unscale(x[:, s], self._designvars[name]) for name, s in self._layout}
-        n = x.shape[0]
-        try:
-            out = self._batch_system.evaluate_design_batch(dv)
-            obj = _scale(np.asarray(out[self._obj_name], dtype=float).reshape(n), self._objs[self._obj_name])
-            cons = {c: _scale(np.asarray(out[c], dtype=float).reshape(n, -1), self._cons[c]) for c in self._cons}
-            return self._rows(obj, cons, n)
-        except Exception as err:
-            log.warning("batch evaluation of %d candidates failed: %s; marking them infeasible", len(x), err)
-            return np.full((n, 1 + self.penalty.size), np.nan)
-
-    def _set_x(self, x: np.ndarray) -> None:
-        # _set_design_var takes model units (OpenMDAO >= 3.45 unscales in the design-var vector)
-        for name, value in self._model_values(x).items():
-            self._set_design_var(name, value)
-
-    def _eval_point(self, x: np.ndarray) -> np.ndarray:
-        self._set_x(x)
-        record = self._record_mode == "evaluation"
-        try:
-            if record:
-                with RecordingDebugging(self._get_name(), self.iter_count, self) as rec:
-                    self.iter_count += 1
-                    self._run_solve_nonlinear()
-                    rec.abs = rec.rel = 0.0
-            else:
-                self.iter_count += 1
-                self._run_solve_nonlinear()
-            obj = self.get_objective_values(driver_scaling=True)[self._obj_name]
-            cons = self.get_constraint_values(driver_scaling=True)
-        except Exception as err:  # AnalysisError or any failure: an infeasible candidate
-            log.debug("model evaluation failed: %s", err)
-            self._problem().model._clear_iprint()
-            return np.full(1 + self.penalty.size, np.nan)
-        return self._rows(np.atleast_1d(obj), {c: np.atleast_2d(v) for c, v in cons.items()}, 1)[0]
-
-    def _eval_local(self, x: np.ndarray) -> np.ndarray:
-        if self._use_batch:
-            return self._eval_batch_model(x)
-        return np.vstack([self._eval_point(row) for row in x]).reshape(len(x), 1 + self.penalty.size)
-
-    def _fitness(self, x: np.ndarray) -> np.ndarray:
-        """Rows (n, 1 + m): the objective and the constraint vector of each candidate (aidea's constrained form)."""
-        x = np.atleast_2d(x)
-        return np.asarray(self._executor.map_batch(self._eval_local, x)).reshape(len(x), 1 + self.penalty.size)
-
-    def _initial_points(self, lower, upper) -> np.ndarray | None:
-        """initial_population and include_model_point as driver-scaled rows, or None."""
-        rows = []
-        if self.options["include_model_point"]:
-            x = self._current_point()
-            clipped = np.clip(x, lower, upper)
-            if not np.array_equal(x, clipped):
-                log.info("AIDEA driver: the model's design point is outside the bounds; clipped")
-            rows.append(clipped)
-        given = self.options["initial_population"]
-        if given is not None:
-            total = int(lower.size)
-            if isinstance(given, np.ndarray) or (isinstance(given, (list, tuple)) and given
-                                                 and not isinstance(given[0], dict)):
-                arr = np.atleast_2d(np.asarray(given, dtype=float))
-                if arr.shape[1] != total:
-                    raise InputError(f"initial_population rows of {total} values (the flat design vector) "
-                                     f"expected, found shape {arr.shape}", key="initial_population")
-                points = [{name: arr[k, s] for name, s in self._layout} for k in range(arr.shape[0])]
-            else:
-                points = list(given)
-            for k, point in enumerate(points):
-                if not isinstance(point, dict):
-                    raise InputError(f"a dict of design-variable values expected, found {type(point).__name__}",
-                                     key=f"initial_population[{k}]")
-                unknown = sorted(set(point) - set(self._designvars))
-                if unknown:
-                    raise InputError(f"design variables among {sorted(self._designvars)} expected, found "
-                                     f"{unknown}", key=f"initial_population[{k}]")
-                x = self._current_point()
-                for name, s in self._layout:
-                    if name in point:
-                        v = np.broadcast_to(np.asarray(point[name], dtype=float).ravel(), (s.stop - s.start,))
-                        x[s] = _scale(v, self._designvars[name])
-                rows.append(x)
-        return np.vstack(rows) if rows else None
-
     # --- progress and generation records --------------------------------------------------------------
     def _on_generation(self, info: dict) -> None:
         if self._bar is not None:
@@ -440,9 +276,6 @@ class AIDEADriver(Driver):
         log.info("AIDEA driver: best penalised objective %.6g after %d evaluations (%d clusters)",
                  res.fun, res.nfev, len(res.clusters))
         return not np.isfinite(res.fun)
-
-    def _model_values(self, x: np.ndarray) -> dict[str, np.ndarray]:
-        return {name: _unscale(x[s], self._designvars[name]) for name, s in self._layout}
 
     def set_cluster(self, rank: int = 1) -> dict[str, np.ndarray]:
         """Put the best point of cluster `rank` (1 = best) in the model and run it; returns its design vars."""
