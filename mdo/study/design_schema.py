@@ -18,18 +18,12 @@ parameter (an input of the phase's ODE) that the group computes, or that is an i
 """
 from __future__ import annotations
 
-import difflib
-
 from mdo.study.ode_meta import import_ode
+from mdo.study.phase_schema import near as _near
 from mdo.study.spec import DesignVariable, InitialMass, Objective, VehicleStudy
 from mdo.study.yamlio import Section, quantity, text
 
 _META: dict = {}
-
-
-def _near(name, choices) -> str:
-    near = difflib.get_close_matches(str(name), list(choices), n=1)
-    return f"; did you mean {near[0]!r}?" if near else ""
 
 
 def group_io(cls, options: dict) -> tuple[dict, dict]:
