@@ -32,7 +32,10 @@ limit_blas_threads()  # one BLAS thread, as the platform's own runs have (mdo.bl
 
 from disciplines import ascent
 from mdo.study import build as B
+from mdo.transcription import MultipleShooting
 from mdo.transcription.guess import set_guess, single_to_multiple
+
+MS = MultipleShooting()
 
 
 def _problem(derivatives, scale=1):
@@ -55,11 +58,11 @@ def _jacobian_ms(prob, traj, derivatives, repeat=5):
         comp = ph._get_subsystem("propagate")
         N = comp.options["numerics"]
         z, pv = comp._z(comp._inputs), comp._pvals(comp._inputs)
-        f = N.ms_jacobian_exact if derivatives == "exact" else N.ms_jacobian
-        f(z, pv, comp._derivs)
+        f = MS.exact_jacobian if derivatives == "exact" else MS.fd_jacobian
+        f(N, z, pv, comp._derivs)
         t = time.perf_counter()
         for _ in range(repeat):
-            f(z, pv, comp._derivs)
+            f(N, z, pv, comp._derivs)
         out[name] = (time.perf_counter() - t) / repeat * 1e3
     return out
 
@@ -87,11 +90,11 @@ def _min_time_climb_jacobian_ms(repeat=3):
                          np.full(8, 20.0)])
     pv = N.param_values()
     out = {}
-    for kind, f in (("exact", N.ms_jacobian_exact), ("fd", N.ms_jacobian)):
-        f(z, pv)
+    for kind, f in (("exact", MS.exact_jacobian), ("fd", MS.fd_jacobian)):
+        f(N, z, pv)
         t = time.perf_counter()
         for _ in range(repeat):
-            f(z, pv)
+            f(N, z, pv)
         out[kind] = round((time.perf_counter() - t) / repeat * 1e3, 2)
     return out
 

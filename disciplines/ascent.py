@@ -19,7 +19,6 @@ from mdo.study import build as B
 from mdo.study import pipeline, strategies
 from mdo.study.schema import load
 from mdo.study.spec import Study
-from mdo.transcription.guess import single_to_multiple
 from mdo.transcription.heuristic import heuristic_guess
 
 DEG = np.pi / 180.0
@@ -105,8 +104,7 @@ def solve(prob, traj, guess=None, refine_method="DOP853", laws=None):
     t0 = time.perf_counter()
     if guess is None:
         guess = _heuristic_start(st, traj, laws)
-    if traj.transcription == "multiple":
-        guess = single_to_multiple(traj, guess)
+    guess = traj.transcription.complete_guess(traj, guess)
     t_h = time.perf_counter() - t0
     r = pipeline.solve_round(st, prob, traj, guess)
     return {"m_p_nlp": r["objective_nlp"], "m_p_refined": r["objective_refined"], "success": r["success"],

@@ -2,6 +2,9 @@
 time-dependent ODE (dymos's `time` and `time_phase` inputs) with known solutions, in both
 transcriptions and with both kinds of propagation derivatives."""
 import numpy as np
+from mdo.transcription import MultipleShooting
+
+MS = MultipleShooting()  # the lanes of multiple shooting: one per segment
 import openmdao.api as om
 import pytest
 
@@ -227,8 +230,8 @@ def test_dymos_min_time_climb_ode_drops_in_unchanged_with_exact_derivatives():
     assert set(N.cache.get(2).ambiguous) == {"h", "alpha"}
     z = np.array([[0.0, 1000.0, 200.0, 0.1, 19000.0, 0.02, 0.04, 0.03, 20.0]])
     pv = N.param_values()
-    _, J, _ = N.ms_jacobian_exact(z, pv)
-    want = richardson(lambda zz: N.ms_eval_lanes(zz[None, :], pv)[0], z[0], 1e-3 * N.ms_scale())
+    _, J, _ = MS.exact_jacobian(N, z, pv)
+    want = richardson(lambda zz: MS.evaluate(N, zz[None, :], pv)[0], z[0], 1e-3 * MS.scale(N))
     assert _rel(J[0], want) < 1e-8
 
 

@@ -17,7 +17,9 @@ def test_every_named_block_holds_that_variable(mode):
     ph = traj.phases["p0"]
     N, spec = ph.numerics, ph.spec
     single = mode == "single"
-    L = N.layout(single)
+    tr = ph.transcription
+    assert tr.name == mode
+    L = N.layout(tr)
     nseg, P = N.nseg, N.npath
     assert N.npeak == 3  # y, the ODE output and the control: every kind of peak has its block
     pv = N.param_values()
@@ -42,17 +44,12 @@ def test_every_named_block_holds_that_variable(mode):
         values[f"initial_states:{s.name}" if single else f"states:{s.name}"] = \
             X0[:1, i, 0] if single else X0[:, i, 0]
     assert set(L.z) == set(values)
-    z = L.pack(values, nseg)
-    if single:
-        y = N.ss_eval_lanes(z[None], pv)[0]
-        assert z.shape == (L.nz,) and y.shape == (L.ny,)
-        got = {name: y[idx] for name, (idx, _) in L.y.items()}
-        flown = y[L.flown]
-    else:
-        y = N.ms_eval_lanes(z, pv, t0=np.cumsum(DT) - DT)
-        assert z.shape == (nseg, L.nz) and y.shape == (nseg, L.ny)
-        got = {name: y[:, idx] for name, (idx, _) in L.y.items()}
-        flown = y[:, L.flown[0]]
+    z = L.pack(values)
+    y = tr.evaluate(N, z, pv, np.cumsum(DT) - DT)
+    lanes = 1 if single else nseg
+    assert z.shape == (lanes, L.nz) and y.shape == (lanes, L.ny)
+    got = {name: y[:, idx] for name, (idx, _) in L.y.items()}
+    flown = y[:, L.flown].ravel()
     for name, v in want.items():
         np.testing.assert_allclose(got[name].ravel(), v.ravel(), rtol=1e-12, atol=1e-12, err_msg=name)
         # and the component's output of that name is that block

@@ -3,6 +3,9 @@ ODE's own partials) against a fourth-order (Richardson) central difference of th
 computation, on every test ODE and both RK tableaux the studies use; check_totals of a whole
 multiple-shooting problem against the same oracle; the pchip node tangents, one-sided at a kink."""
 import numpy as np
+from mdo.transcription import MultipleShooting
+
+MS = MultipleShooting()  # the lanes of multiple shooting: one per segment
 import pytest
 
 from brachistochrone_ode import BrachistochroneODE, brachistochrone, initial_guess
@@ -244,21 +247,21 @@ def test_segment_jacobian_of_the_ascent_ode_matches_differences(mode, method):
     # monotone node values: pchip's slope rules do not switch within the differences' steps
     ramp = np.linspace(0.0, 1.0, N.nc)[None, :] * rng.uniform(0.5, 1.0, (nseg, 1))
     U = np.stack([0.05 + 0.2 * ramp, 0.95 - 0.1 * ramp], axis=1)
-    z = N.ms_z(X0, U, rng.uniform(20, 40, nseg))
+    z = MS.segment_inputs(N, X0, U, rng.uniform(20, 40, nseg))
     pv = N.param_values()
-    y, J, Jp = N.ms_jacobian_exact(z, pv, ["S_ref", "m_dry"])
-    np.testing.assert_array_equal(y, N.ms_eval_lanes(z, pv))
+    y, J, Jp = MS.exact_jacobian(N, z, pv, ["S_ref", "m_dry"])
+    np.testing.assert_array_equal(y, MS.evaluate(N, z, pv))
     # the oracle's own error: truncation (large steps) against round-off (small ones), per column
-    rel = np.full(N.ms_scale().size, 1e-3)
+    rel = np.full(MS.scale(N).size, 1e-3)
     rel[N.nx:N.nx + N.nu * N.nc] = 2e-4
-    h = rel * N.ms_scale()
+    h = rel * MS.scale(N)
     for s in range(nseg):
-        want = richardson(lambda zz: N.ms_eval_lanes(np.vstack([zz if i == s else z[i] for i in range(nseg)]),
+        want = richardson(lambda zz: MS.evaluate(N, np.vstack([zz if i == s else z[i] for i in range(nseg)]),
                                                      pv)[s], z[s], h)
         assert _rel(J[s], want) < 1e-8
     for name, step in (("S_ref", 0.1), ("m_dry", 10.0)):
         base = pv[name]
-        want = richardson(lambda p: N.ms_eval_lanes(z, {**pv, name: p}), base, [step])
+        want = richardson(lambda p: MS.evaluate(N, z, {**pv, name: p}), base, [step])
         assert _rel(Jp[name], want) < 1e-8
 
 
@@ -270,13 +273,13 @@ def test_a_stopped_lane_has_the_derivative_of_its_stop_state():
     z = np.array([[6378137.0 + 800.0, 0.0, 0.0, 600.0, -0.1, np.pi / 2, 2.2e5,
                    0.0, 0.01, 0.02, 0.03, 0.5, 0.5, 0.5, 0.5, 20.0]])  # into the ground after 4 of 10 steps
     pv = N.param_values()
-    y, J, _ = N.ms_jacobian_exact(z, pv)
+    y, J, _ = MS.exact_jacobian(N, z, pv)
     flown = y[0, N.nx + (N.nx + N.nu) * N.npath]
     assert flown == pytest.approx(0.4)
     cols = [0, 3, 4, 6, 8, 15]  # r, v, gamma, m, a control node and the duration
-    h = 1e-3 * N.ms_scale()
+    h = 1e-3 * MS.scale(N)
     h[N.nx:N.nx + N.nu * N.nc] *= 0.2
-    f = lambda zz: N.ms_eval_lanes(zz[None, :], pv)[0]  # noqa: E731
+    f = lambda zz: MS.evaluate(N, zz[None, :], pv)[0]  # noqa: E731
     want = richardson(f, z[0], h)
     assert _rel(J[0][:, cols], want[:, cols]) < 1e-8
 

@@ -1,6 +1,9 @@
 """Multiple/single shooting transcription: derivatives (check_totals), the exact
 single -> multiple mapping, batch evaluation against run_model, failures, bad input."""
 import numpy as np
+from mdo.transcription import MultipleShooting
+
+MS = MultipleShooting()  # the lanes of multiple shooting: one per segment
 import openmdao.api as om
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -388,11 +391,11 @@ def test_control_node_on_a_bound_gets_the_one_sided_derivative_into_the_bounds()
     pv = N.param_values()
     top = np.pi * 0.99
     z = np.array([0.0, 10.0, 0.5, top, top, 1.5, 0.8])  # x0, theta nodes (two on the bound), dt
-    _, J, _ = N.ms_jacobian(z[None, :], pv)
+    _, J, _ = MS.fd_jacobian(N, z[None, :], pv)
     col = 3 + 1  # the second node: on the bound, between a flat and a sloped neighbour
 
     def f(zz):
-        return N.ms_eval_lanes(zz[None, :], pv)[0]
+        return MS.evaluate(N, zz[None, :], pv)[0]
 
     d = 1e-7
     e = np.zeros_like(z)

@@ -121,11 +121,4 @@ def build_problem(study: Study, mode: str = "multiple", steps: tuple[int, ...] |
 def set_initial_state(prob, traj, study: Study) -> None:
     first = next(iter(study.phases))
     pre = traj.pathname + "." if traj.pathname else ""
-    if traj.transcription == "single":
-        for s, v in study.initial.items():
-            prob.set_val(f"{pre}{first}.initial_states:{s}", v)
-    else:
-        for s, v in study.initial.items():
-            val = np.array(prob.get_val(f"{pre}{first}.design.states:{s}"))
-            val[0] = v
-            prob.set_val(f"{pre}{first}.design.states:{s}", val)
+    traj.phases[first].transcription.set_initial_values(prob, pre, first, study.initial)

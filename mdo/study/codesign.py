@@ -155,13 +155,12 @@ class VehicleBatch(BatchEvaluator):
         if im is not None:
             if m0 is None:
                 m0 = np.full((n, 1), float(np.ravel(t.get_val(f"initial_state.{im.state}"))[0]))
-            if t.transcription == "single":  # the first phase flies from m0
-                rest[f"{im.phase}.initial_states:{im.state}"] = m0
+            t.phases[im.phase].transcription.batch_feed_initial_state(rest, im.phase, im.state, m0)
         out, bad = super().evaluate_sources(rest, n)
         if im is not None:
             out[f"initial_state.{im.state}"] = m0
-            if t.transcription == "multiple":
-                out[f"initial_state_link.{im.state}"] = out[f"{im.phase}.design.states:{im.state}"][:, :1] - m0
+            t.phases[im.phase].transcription.batch_initial_state_tie(out, "initial_state_link", im.phase, im.state,
+                                                                     m0)
         for k, v in vout.items():
             out[f"vehicle.{k}"] = v.reshape(n, 1)
         for k, v in full.items():
@@ -251,22 +250,12 @@ class VehicleTrajectory(Trajectory):
         else:
             self.add_design_var(name, lower=im.lower, upper=im.upper, ref=im.ref)
         st = next(s for s in self.phases[im.phase].spec.states if s.name == im.state)
-        # multiple shooting: the first segment's initial state is an NLP variable tied to m0 by a linear
-        # equality; single shooting: the state is the phase's input, fed from m0 (so it stays fixed there)
-        st.fix_initial = self.transcription == "single"
+        self.phase_transcription(im.phase).prepare_fed_initial_state(st)
 
     def _connect_initial_mass(self, im):
-        name = f"initial_state.{im.state}"
-        if self.transcription == "single":
-            self.connect(name, f"{im.phase}.initial_states:{im.state}")
-            return
-        from mdo.transcription.trajectory import LinkageComp
-
-        self.add_subsystem("initial_state_link", LinkageComp(links=[(im.state, im.units)]))
-        self.connect(name, f"initial_state_link.{im.state}:a")
-        self.connect(f"{im.phase}.design.states:{im.state}", f"initial_state_link.{im.state}:b", src_indices=[0])
         st = next(s for s in self.phases[im.phase].spec.states if s.name == im.state)
-        self.add_constraint(f"initial_state_link.{im.state}", equals=0.0, ref=st.defect_ref or st.ref, linear=True)
+        self.phases[im.phase].transcription.feed_initial_state(self, "initial_state_link", im.phase, st,
+                                                               f"initial_state.{im.state}")
 
     def _add_objective(self):
         o = self.objective_spec

@@ -32,12 +32,12 @@ class ODEMeta:
 
     def state_units(self, name):
         """Units of a state: the ODE input's, else those its rate source declares (as the transcription does)."""
-        from mdo.transcription.numerics import _rate_units
+        from mdo.transcription.ode_binding import rate_units
 
         if name in self.inputs:
             return self.inputs[name]
         if name in self.rates:
-            return _rate_units(self._out_meta[self.rates[name]])
+            return rate_units(self._out_meta[self.rates[name]])
         return None
 
     def units(self, name):

@@ -33,8 +33,7 @@ import logging
 
 import numpy as np
 
-from mdo.transcription.formulas import (control_jumps, link_residual, objective, path_times, state_defects,
-                                        unflown_time)
+from mdo.transcription.formulas import control_jumps, link_residual, objective, path_times, unflown_time
 from mdo.transcription.timing import phase_times
 
 _log = logging.getLogger(__name__)
@@ -69,15 +68,10 @@ class BatchEvaluator:
     def _read_base(self):
         t = self.traj
         base = {}
-        single = t.transcription == "single"
-        for i, (pn, ph) in enumerate(t.phases.items()):
+        for pn, ph in t.phases.items():
             spec = ph.spec
-            if not single:
-                for s in spec.states:
-                    base[f"{pn}.design.states:{s.name}"] = np.array(t.get_val(f"{pn}.design.states:{s.name}"))
-            elif i == 0 or pn not in {b for _, b in t.links}:
-                for s in spec.states:
-                    base[f"{pn}.initial_states:{s.name}"] = np.array(t.get_val(f"{pn}.initial_states:{s.name}"))
+            for k in ph.transcription.batch_state_inputs(t, pn, ph):
+                base[k] = np.array(t.get_val(k))
             for c in spec.controls:
                 base[f"{pn}.design.controls:{c.name}"] = np.array(t.get_val(f"{pn}.design.controls:{c.name}"))
             base[f"{pn}.design.t_duration"] = np.array(t.get_val(f"{pn}.design.t_duration"))
@@ -139,7 +133,6 @@ class BatchEvaluator:
         if n is None:
             n = next(iter(dv.values())).shape[0] if dv else 1
         t = self.traj
-        single = t.transcription == "single"
         inp = self._inputs(dv, n)
         out = {}
         bad = np.zeros(n, dtype=bool)
@@ -164,32 +157,8 @@ class BatchEvaluator:
                 t_init = (inp[f"{pn}.design.t_initial"] if ph.is_first else prev_t_final).reshape(n)
                 fed = t_init if ph.feeds_time else None  # the ODE's 'time' starts there, per candidate
             for lanes, pvals in groups:
-                if single:
-                    if f"{pn}.initial_states:{spec.states[0].name}" in inp:
-                        xinit = np.stack([inp[f"{pn}.initial_states:{s.name}"][lanes, 0]
-                                          for s in spec.states], axis=0)
-                    else:
-                        xinit = prev_final[:, lanes]
-                    with N.fed_initial_time(None if fed is None else fed[lanes]):
-                        a, b, c, d, pk, fr = N.propagate_chain(np.ascontiguousarray(xinit), U[:, lanes],
-                                                               DT[lanes], pvals, peaks=True, flown=True)
-                else:
-                    x0 = np.stack([inp[f"{pn}.design.states:{s.name}"][lanes] for s in spec.states],
-                                  axis=0)  # (nx, m, nseg)
-                    m = len(lanes)
-                    with N.fed_initial_time(None if fed is None else np.tile(fed[lanes], nseg)):  # seg-major lanes
-                        xf, xp, up, pk, fr = N.propagate(
-                            np.ascontiguousarray(x0.transpose(0, 2, 1).reshape(nx, nseg * m)),
-                            U[:, lanes].transpose(0, 2, 1, 3).reshape(nu, nseg * m, nc),
-                            DT[lanes].T.reshape(nseg * m), N.node_params(pvals, m, nseg), peaks=True,
-                            flown=True, t0=(np.cumsum(DT[lanes], axis=1) - DT[lanes]).T.reshape(nseg * m))
-                    fr = fr.reshape(nseg, m)
-                    a = x0.transpose(2, 0, 1)
-                    b = xf.reshape(nx, nseg, m).transpose(1, 0, 2)
-                    c = xp.reshape(nx, P, nseg, m).transpose(2, 0, 1, 3)
-                    d = up.reshape(nu, P, nseg, m).transpose(2, 0, 1, 3)
-                    if N.npeak:
-                        pk = pk.reshape(N.npeak, P - 1, nseg, m).transpose(2, 0, 1, 3)
+                a, b, c, d, pk, fr = ph.transcription.batch_propagate(N, inp, pn, lanes, pvals, U, DT, prev_final,
+                                                                      fed)
                 X0[:, :, lanes], XF[:, :, lanes], XP[..., lanes], UP[..., lanes] = a, b, c, d
                 FR[:, lanes] = fr
                 if N.npeak:
@@ -198,9 +167,7 @@ class BatchEvaluator:
             for i, s in enumerate(spec.states):
                 out[f"{pn}.propagate.x_final:{s.name}"] = XF[:, i].T
                 out[f"{pn}.propagate.path:states:{s.name}"] = XP[:, i].transpose(2, 0, 1).reshape(n, -1)
-                out[f"{pn}.design.states:{s.name}" if not single else f"{pn}.propagate.states:{s.name}"] = X0[:, i].T
-                if nseg > 1 and not single:
-                    out[f"{pn}.continuity.defects:{s.name}"] = state_defects(XF[:, i].T, X0[:, i].T)
+            ph.transcription.batch_state_outputs(out, pn, spec, X0, XF)
             for j, c in enumerate(spec.controls):
                 out[f"{pn}.propagate.path:controls:{c.name}"] = UP[:, j].transpose(2, 0, 1).reshape(n, -1)
                 Uc = inp[f"{pn}.design.controls:{c.name}"]
@@ -228,7 +195,7 @@ class BatchEvaluator:
         for lname, units, sp, a, b, var, kind in getattr(t, "_links", []):
             if kind == "state":
                 va = out[f"{a}.propagate.x_final:{var}"][:, -1:]
-                vb = out[f"{b}.design.states:{var}"][:, :1]
+                vb = out[t.phases[b].transcription.initial_state_variable(b, var)[0]][:, :1]
             else:
                 va = out[f"{a}.design.controls:{var}"][:, -1:]
                 vb = out[f"{b}.design.controls:{var}"][:, :1]

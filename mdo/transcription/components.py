@@ -3,32 +3,18 @@ sensitivities of the RK map or batched finite differences) and continuity (defec
 continuity)."""
 from __future__ import annotations
 
-import logging
-
 import numpy as np
 import openmdao.api as om
 
-from mdo.errors import InputError
-
 from mdo.transcription.formulas import control_jumps, path_times, state_defects, unflown_time
 from mdo.transcription.numerics import T0_KEY, PhaseNumerics
-
-_log = logging.getLogger(__name__)
-
-
-def _grid(nseg, no, nw, row_stride=None, col_stride=None, shared_cols=False):
-    seg, r, c = np.meshgrid(np.arange(nseg), np.arange(no), np.arange(nw), indexing="ij")
-    rows = seg * (no if row_stride is None else row_stride) + r
-    cols = c if shared_cols else seg * (nw if col_stride is None else col_stride) + c
-    return rows.ravel(), cols.ravel()
-
+from mdo.transcription.transcriptions.base import Transcription
 
 class PropagationComp(om.ExplicitComponent):
-    """Propagates a phase's segments with the fixed-step RK.
-
-    mode 'multiple': every segment starts from its own input state (states:<s>).
-    mode 'single': segments chain from initial_states:<s>; the segment start
-    states are outputs.
+    """Propagates a phase's segments with the fixed-step RK, as its transcription lays them out in
+    lanes (mdo.transcription.transcriptions): in multiple shooting every segment starts from its own
+    input state (states:<s>); in single shooting segments chain from initial_states:<s> and the
+    segment start states are outputs.
 
     A lane that leaves the model's domain is stopped there (numerics module docstring): the
     outputs stay finite, and `t_unflown` (s, per segment) is the part of each segment's duration
@@ -40,7 +26,7 @@ class PropagationComp(om.ExplicitComponent):
 
     def initialize(self):
         self.options.declare("numerics", types=PhaseNumerics, recordable=False)
-        self.options.declare("mode", values=("multiple", "single"), default="multiple")
+        self.options.declare("transcription", types=Transcription, recordable=False)
         self.options.declare("fd_in_compute", types=bool, default=False,
                              desc="propagate the perturbed copies together with the nominal lanes in "
                                   "compute and keep the Jacobian for compute_partials: one batch instead "
@@ -56,16 +42,12 @@ class PropagationComp(om.ExplicitComponent):
 
     def setup(self):
         N: PhaseNumerics = self.options["numerics"]
+        tr: Transcription = self.options["transcription"]
         self._cache = None
         spec = N.spec
         nseg, P, nc = N.nseg, N.npath, N.nc
-        single = self.options["mode"] == "single"
+        tr.add_state_variables(self, spec, nseg)
         for s in spec.states:
-            if single:
-                self.add_input(f"initial_states:{s.name}", shape=(1,), units=s.units)
-                self.add_output(f"states:{s.name}", shape=(nseg,), units=s.units, ref=s.ref)
-            else:
-                self.add_input(f"states:{s.name}", shape=(nseg,), units=s.units)
             self.add_output(f"x_final:{s.name}", shape=(nseg,), units=s.units, ref=s.ref)
             self.add_output(f"path:states:{s.name}", shape=(nseg * P,), units=s.units, ref=s.ref)
         for c in spec.controls:
@@ -86,52 +68,30 @@ class PropagationComp(om.ExplicitComponent):
         self.add_output("t_unflown", shape=(nseg,), units="s", ref=spec.duration_ref,
                         desc="time of each segment not flown: the propagation left the model's domain")
         self._derivs = [p.name for p in spec.params if getattr(p, "derivs", False)]
-        # exact sensitivities exist for the multiple-shooting map (mdo.transcription.exact)
-        self._exact = self.options["derivatives"] == "exact" and not single
-        if self._exact:
-            N.exact_tangents().check(nseg, self._derivs)  # an ODE they cannot take fails here, named
-        self._declare(single)
+        self._exact = tr.check_derivatives(N, self.options["derivatives"], self._derivs)
+        self._declare()
 
-    def _declare(self, single):
+    def _declare(self):
         N = self.options["numerics"]
+        tr = self.options["transcription"]
         spec = N.spec
         nseg, P = N.nseg, N.npath
-        L = N.layout(single)  # the lane vectors' blocks, named by this component's variables
+        L = tr.layout(N)  # the lane vectors' blocks, named by this component's variables
         outs, ins = L.y, L.z
         self._flown = L.flown
         self._outs, self._ins = outs, ins
         self._pairs = []
-        # a time-dependent ODE in multiple shooting: segment i starts at the sum of the durations
-        # before it, so its outputs depend on every earlier duration too (through its start time)
-        self._timed = N.time_dependent and not single
-        self._tri = {}
+        self._timed = tr.timed_chain(N)
+        self._tri = {}  # outputs whose partials w.r.t. the durations chain through the start times
         for o, (yo, dep_state) in outs.items():
             for w, (zw, is_state_like) in ins.items():
                 if not dep_state and is_state_like:
                     continue  # interpolated controls depend on control nodes only
-                if single:
-                    self.declare_partials(o, w)
-                elif self._timed and w == "t_duration":
-                    seg, r, j = (a.ravel() for a in np.meshgrid(np.arange(nseg), np.arange(yo.size),
-                                                                  np.arange(nseg), indexing="ij"))
-                    keep = j <= seg
-                    seg, r, j = seg[keep], r[keep], j[keep]
-                    self.declare_partials(o, w, rows=seg * yo.size + r, cols=j)
-                    self._tri[o] = (seg, yo[r], j == seg)
-                    self._pairs.append((o, w, yo, zw))
-                    continue
-                else:
-                    rows, cols = _grid(nseg, yo.size, zw.size)
-                    self.declare_partials(o, w, rows=rows, cols=cols)
+                tr.declare_block(self, o, w, yo, zw.size)
                 self._pairs.append((o, w, yo, zw))
             for pname in self._derivs:
                 p = next(q for q in spec.params if q.name == pname)
-                size = int(np.prod(p.shape))
-                if single:
-                    self.declare_partials(o, f"parameters:{pname}")
-                else:
-                    rows, cols = _grid(nseg, yo.size, size, shared_cols=True)
-                    self.declare_partials(o, f"parameters:{pname}", rows=rows, cols=cols)
+                tr.declare_block(self, o, f"parameters:{pname}", yo, int(np.prod(p.shape)), shared_cols=True)
         # path time = start of the segment within the phase + tau * duration: exact and constant
         tau = N.path_tau
         rows, cols, vals = [], [], []
@@ -145,15 +105,10 @@ class PropagationComp(om.ExplicitComponent):
         self.declare_partials("path:time_phase", "t_duration", rows=rows, cols=cols, val=vals)
         self.declare_partials("t_unflown", "t_duration", rows=np.arange(nseg), cols=np.arange(nseg))
         if self._ti:
-            # through the ODE's 'time' (central differences, numerics.fd_steps' scale: the durations' ref)
+            # through the ODE's 'time' (central differences, differences.fd_steps' scale: the durations' ref)
             for o, (yo, dep_state) in outs.items():
-                if not dep_state:
-                    continue
-                if single:
-                    self.declare_partials(o, "t_initial")
-                else:
-                    rows, cols = _grid(nseg, yo.size, 1, shared_cols=True)
-                    self.declare_partials(o, "t_initial", rows=rows, cols=cols)
+                if dep_state:
+                    tr.declare_block(self, o, "t_initial", yo, 1, shared_cols=True)
             self.declare_partials("path:time", "t_initial", val=1.0)
 
     # -------------------------------------------------------------- helpers
@@ -162,40 +117,7 @@ class PropagationComp(om.ExplicitComponent):
         return {p.name: np.array(inputs[f"parameters:{p.name}"]) for p in N.spec.params}
 
     def _z(self, inputs):
-        N = self.options["numerics"]
-        return N.layout(self.options["mode"] == "single").pack(inputs, N.nseg)
-
-    def _ms_jacobian(self, N, z, pv, starts):
-        """The multiple-shooting Jacobian by the chosen method; where it fails (a perturbed lane
-        outside the model's domain makes the differences non-finite or the model raise), by the
-        other one: the exact sensitivities perturb nothing, and differences need no partials."""
-        exact, fd = N.ms_jacobian_exact, N.ms_jacobian
-        last, error = None, None
-        for k, method in enumerate([exact, fd] if self._exact else [fd, exact]):
-            if method == exact and not self._exact:
-                try:
-                    N.exact_tangents().check(N.nseg, self._derivs)
-                except InputError:
-                    break  # the ODE offers no partials of its own to fall back on
-            try:
-                # differences leave failed copies non-finite here, so that the exact sensitivities get
-                # their turn; filled one-sided only when nothing better is left (below)
-                res = method(z, pv, self._derivs, starts, **({} if method == exact else {"fill_failed": False}))
-            except om.AnalysisError as exc:
-                error = exc
-                continue
-            if np.all(np.isfinite(res[1])) and all(np.all(np.isfinite(v)) for v in res[2].values()):
-                if k:
-                    _log.info("%s: propagation derivatives by %s, the other method failed", self.pathname,
-                              "exact sensitivities" if method == exact else "differences")
-                return res
-            last = res
-        if last is not None:
-            try:
-                return fd(z, pv, self._derivs, starts)  # failed copies filled one-sided
-            except om.AnalysisError:
-                return last  # non-finite: compute_partials says so
-        raise om.AnalysisError(f"{self.pathname}: propagation derivatives failed: {error}") from error
+        return self.options["transcription"].layout(self.options["numerics"]).pack(inputs)
 
     @staticmethod
     def _starts(inputs):
@@ -221,23 +143,21 @@ class PropagationComp(om.ExplicitComponent):
                 self._t_initial_partials(inputs, partials)
 
     def _t_initial_partials(self, inputs, partials):
-        N = self.options["numerics"]
+        N, tr = self.options["numerics"], self.options["transcription"]
         z, pv = self._z(inputs), self._pvals(inputs)
-        single = self.options["mode"] == "single"
         h = N.spec.fd_step * N.spec.duration_ref
         ti = float(inputs["t_initial"][0])
         ys = []
         for sgn in (1.0, -1.0):
             with N.fed_initial_time(ti + sgn * h):
-                ys.append(N.ss_eval_lanes(z[None, :], pv)[0] if single
-                          else N.ms_eval_lanes(z, pv, t0=self._starts(inputs)))
+                ys.append(tr.evaluate(N, z, pv, self._starts(inputs)))
         d = (ys[0] - ys[1]) / (2 * h)
         for o, (yo, dep_state) in self._outs.items():
             if dep_state:
-                partials[o, "t_initial"] = d[yo] if single else d[:, yo].ravel()
+                partials[o, "t_initial"] = d[:, yo].ravel()
 
     def _compute(self, inputs, outputs):
-        N = self.options["numerics"]
+        N, tr = self.options["numerics"], self.options["transcription"]
         dt = np.asarray(inputs["t_duration"], dtype=float)
         if not np.all(dt > 0):
             bad = np.nonzero(~(dt > 0))[0]
@@ -246,70 +166,48 @@ class PropagationComp(om.ExplicitComponent):
                                    f"{'have' if bad.size > 1 else 'has'} {dt[bad].tolist()} s")
         z = self._z(inputs)
         pv = self._pvals(inputs)
-        single = self.options["mode"] == "single"
         self._cache = None
         y = None
         if self.options["fd_in_compute"] and not self._derivs and not self._exact and not self._timed \
                 and not self._ti:
             try:
-                y, J, Jp = (N.ss_jacobian if single else N.ms_jacobian)(z, pv, ())
+                y, J, Jp = tr.fd_jacobian(N, z, pv, ())
                 self._cache = (self._key(z, pv), y, J, Jp)
             except om.AnalysisError:
                 pass  # a perturbed copy failed, not the point: evaluate it alone
-        if y is not None:
-            pass
-        elif single:
-            y = N.ss_eval_lanes(z[None, :], pv)[0]
-        else:
-            y = N.ms_eval_lanes(z, pv, t0=self._starts(inputs))  # (nseg, ny)
-        if single:
-            for o, (yo, _) in self._outs.items():
-                outputs[o] = y[yo]
-            flown = y[self._flown]
-        else:
-            for o, (yo, _) in self._outs.items():
-                outputs[o] = y[:, yo].ravel()
-            flown = y[:, self._flown[0]]
+        if y is None:
+            y = tr.evaluate(N, z, pv, self._starts(inputs))  # (lanes, ny)
+        for o, (yo, _) in self._outs.items():
+            outputs[o] = y[:, yo].ravel()
         if not np.all(np.isfinite(y)):
             # a stopped lane stays finite: only non-finite inputs get here
             raise om.AnalysisError(f"{self.pathname}: propagation produced non-finite states")
-        dt = np.asarray(inputs["t_duration"], dtype=float)
-        outputs["t_unflown"] = unflown_time(flown, dt)
+        outputs["t_unflown"] = unflown_time(y[:, self._flown].ravel(), dt)
         outputs["path:time_phase"] = path_times(dt, N.path_tau)
         t_init = float(inputs["t_initial"][0]) if self._ti else float(getattr(N.spec, "initial_time", 0.0))
         outputs["path:time"] = outputs["path:time_phase"] + t_init
 
     def _compute_partials(self, inputs, partials):
-        N = self.options["numerics"]
+        N, tr = self.options["numerics"], self.options["transcription"]
         z = self._z(inputs)
         pv = self._pvals(inputs)
-        single = self.options["mode"] == "single"
         if self._cache is not None and self._cache[0] == self._key(z, pv):
             _, y, J, Jp = self._cache
-        elif single:
-            y, J, Jp = N.ss_jacobian(z, pv, self._derivs)
         else:
-            y, J, Jp = self._ms_jacobian(N, z, pv, self._starts(inputs))
+            y, J, Jp = tr.jacobian(N, z, pv, self._derivs, self._starts(inputs), self._exact, self.pathname)
         Jt = Jp.pop(T0_KEY, None)
         if not np.all(np.isfinite(J)):
             raise om.AnalysisError(f"{self.pathname}: non-finite propagation derivatives")
-        partials["t_unflown", "t_duration"] = 1.0 - (y[self._flown] if single else y[:, self._flown[0]])
-        if single:
-            for o, w, yo, zw in self._pairs:
-                partials[o, w] = J[np.ix_(yo, zw)]
-            for pname, jp in Jp.items():
-                for o, (yo, _) in self._outs.items():
-                    partials[o, f"parameters:{pname}"] = jp[yo]
-        else:
-            for o, w, yo, zw in self._pairs:
-                if o in self._tri and w == "t_duration":
-                    seg, rows, own = self._tri[o]
-                    partials[o, w] = np.where(own, J[seg, rows, zw[0]], Jt[seg, rows, 0])
-                    continue
-                partials[o, w] = J[:, yo][:, :, zw].ravel()
-            for pname, jp in Jp.items():
-                for o, (yo, _) in self._outs.items():
-                    partials[o, f"parameters:{pname}"] = jp[:, yo, :].ravel()
+        partials["t_unflown", "t_duration"] = 1.0 - y[:, self._flown].ravel()
+        for o, w, yo, zw in self._pairs:
+            if o in self._tri and w == "t_duration":
+                seg, rows, own = self._tri[o]
+                partials[o, w] = np.where(own, J[seg, rows, zw[0]], Jt[seg, rows, 0])
+                continue
+            partials[o, w] = J[:, yo][:, :, zw].ravel()
+        for pname, jp in Jp.items():
+            for o, (yo, _) in self._outs.items():
+                partials[o, f"parameters:{pname}"] = jp[:, yo, :].ravel()
 
 
 class ContinuityComp(om.ExplicitComponent):
@@ -317,7 +215,8 @@ class ContinuityComp(om.ExplicitComponent):
 
     def initialize(self):
         self.options.declare("numerics", types=PhaseNumerics, recordable=False)
-        self.options.declare("mode", values=("multiple", "single"), default="multiple")
+        self.options.declare("state_defects", types=bool, default=True,
+                             desc="the states' defects (segments that start from their own states)")
 
     def setup(self):
         N = self.options["numerics"]
@@ -326,7 +225,7 @@ class ContinuityComp(om.ExplicitComponent):
         self._any = False
         if nseg < 2:
             return
-        if self.options["mode"] == "multiple":
+        if self.options["state_defects"]:
             for s in spec.states:
                 self.add_input(f"states:{s.name}", shape=(nseg,), units=s.units)
                 self.add_input(f"x_final:{s.name}", shape=(nseg,), units=s.units)

@@ -1,6 +1,6 @@
 """Exact derivatives of a phase's multiple-shooting segment outputs.
 
-The same lane outputs as `PhaseNumerics.ms_eval_lanes(raw=True)` (end states, path states and
+The same lane outputs as `MultipleShooting.evaluate(raw=True)` (end states, path states and
 controls, fraction flown, the interval peaks' knot data), differentiated with respect to each
 segment's input vector z = [x0, control nodes, duration] and the parameters by forward
 sensitivities of the Runge-Kutta map (`mdo.propagation.sensitivity`) with the ODE's own partials
@@ -22,10 +22,12 @@ from mdo.transcription.peaks import sample_slopes
 
 
 class SegmentTangents:
-    """Built once per phase numerics; jacobian(z, pvals, param_derivs) as ms_jacobian."""
+    """Built once per phase numerics; jacobian(z, pvals, param_derivs) as MultipleShooting.fd_jacobian."""
 
-    def __init__(self, numerics):
+    def __init__(self, numerics, transcription):
         self.N = numerics
+        self.tr = transcription  # the lanes are multiple shooting's segments
+        self.L = numerics.layout(transcription)
         self._jac: dict = {}
 
     # ------------------------------------------------------------ ODE Jacobians
@@ -89,7 +91,7 @@ class SegmentTangents:
         if timed:
             e_t0 = np.zeros(nd)
             e_t0[-1] = 1.0
-        Y0 = N.ms_eval_lanes(z, pvals, raw=True, t0=t0)
+        Y0 = self.tr.evaluate(N, z, pvals, t0, raw=True)
         x0 = np.ascontiguousarray(z[:, :nx].T)
         U = z[:, nx:nx + nu * nc].reshape(nseg, nu, nc)
         dt = z[:, -1].copy()
@@ -170,12 +172,12 @@ class SegmentTangents:
         Jp = {}
         c0 = nz
         for name, size in zip(param_derivs, psize):
-            Jp[name] = N.reduce_jacobian(Y0, J[:, :, c0:c0 + size])
+            Jp[name] = N.reduce_jacobian(Y0, J[:, :, c0:c0 + size], self.L)
             c0 += size
         if timed:
             from mdo.transcription.numerics import T0_KEY
-            Jp[T0_KEY] = N.reduce_jacobian(Y0, J[:, :, nd - 1:nd])
-        return N.reduce_lanes(Y0), N.reduce_jacobian(Y0, Jz), Jp
+            Jp[T0_KEY] = N.reduce_jacobian(Y0, J[:, :, nd - 1:nd], self.L)
+        return N.reduce_lanes(Y0, self.L), N.reduce_jacobian(Y0, Jz, self.L), Jp
 
     def _peak_tangents(self, rec, S_rec, R, dR, h, dh, ud, dud, pvals, param_derivs, nd, nz, t0, ddt, e_t0):
         """Per peak, the tangents (B, 2, K, nd) of its knot values and slopes (peaks.py)."""

@@ -25,12 +25,8 @@ def get_guess(prob, traj, prefix=None) -> dict:
         d = {"controls": {c.name: np.array(prob.get_val(f"{pre}{pn}.design.controls:{c.name}"))
                           for c in spec.controls},
              "t_duration": np.array(prob.get_val(f"{pre}{pn}.design.t_duration"))}
-        if traj.transcription == "multiple":
-            d["states"] = {s.name: np.array(prob.get_val(f"{pre}{pn}.design.states:{s.name}"))
-                           for s in spec.states}
-        else:
-            d["states"] = {s.name: np.array(prob.get_val(f"{pre}{pn}.propagate.states:{s.name}"))
-                           for s in spec.states}
+        d["states"] = {s.name: np.array(prob.get_val(pre + ph.transcription.guess_state_source(pn, s.name)))
+                       for s in spec.states}
         if getattr(ph, "time_comp", False) and ph.is_first:  # set_time_options: its own initial time
             d["t_initial"] = float(np.ravel(prob.get_val(f"{pre}{pn}.design.t_initial"))[0])
         g["phases"][pn] = d
@@ -53,16 +49,7 @@ def set_guess(prob, traj, guess, prefix=None) -> None:
         prob.set_val(f"{pre}{pn}.design.t_duration", d["t_duration"])
         if "t_initial" in d and getattr(ph, "time_comp", False) and ph.is_first:
             prob.set_val(f"{pre}{pn}.design.t_initial", d["t_initial"])
-        if traj.transcription == "multiple":
-            if "states" not in d:
-                raise InputError(f"guess for phase {pn!r} has no segment states; use single_to_multiple",
-                                 key=f"phases.{pn}.states")
-            for s in ph.spec.states:
-                prob.set_val(f"{pre}{pn}.design.states:{s.name}", d["states"][s.name])
-    if traj.transcription == "single":
-        init = guess.get("initial") or {s: v[0] for s, v in guess["phases"][names[0]]["states"].items()}
-        for s, v in init.items():
-            prob.set_val(f"{pre}{names[0]}.initial_states:{s}", v)
+        ph.transcription.set_guess_states(prob, pre, pn, ph, d, guess, pn == names[0])
     for p, v in guess.get("parameters", {}).items():
         try:
             prob.set_val(f"{pre}parameters:{p}", v)
@@ -128,11 +115,9 @@ def set_linear_guess(prob, traj, phase: str, duration: float, states: dict, cont
             raise InputError(f"phase {phase!r} has no state or control {name!r}", key=f"{phase}.{name}")
     f_seg = np.arange(n) / n  # each segment's start, as a fraction of the phase
     f_node = (np.arange(n)[:, None] + cgl_nodes(spec.num_control_nodes)[None, :]) / n
+    ph = traj.phases[phase]
     for name, ((a, b), units) in states.items():
-        if traj.transcription == "multiple":
-            prob.set_val(pre + f"design.states:{name}", a + (b - a) * f_seg, units=units)
-        elif traj.phases[phase].is_first:
-            prob.set_val(pre + f"initial_states:{name}", a, units=units)
+        ph.transcription.set_line_states(prob, _prefix(traj, prefix), phase, ph, name, a, b, f_seg, units)
     for name, ((a, b), units) in (controls or {}).items():
         prob.set_val(pre + f"design.controls:{name}", a + (b - a) * f_node, units=units)
     prob.set_val(pre + "design.t_duration", np.full(n, duration / n), units=duration_units)

@@ -28,6 +28,7 @@ from mdo.propagation.fast_ode import FastODECache
 from mdo.propagation.rk import FixedStepPlan, propagate_fixed
 from mdo.transcription.controls import Interpolant, cgl_nodes
 from mdo.transcription.layout import LaneLayout
+from mdo.transcription.ode_binding import TIME_INPUTS, bind_phase  # noqa: F401  (TIME_INPUTS: its old home)
 from mdo.transcription.ode_nodes import evaluate_nodes, node_outputs
 from mdo.transcription.peaks import DenseGrid, peak, peak_jacobian, peak_specs, sample_slopes
 from mdo.transcription.spec import PhaseSpec
@@ -35,66 +36,8 @@ from mdo.transcription.spec import PhaseSpec
 _log = logging.getLogger(__name__)
 
 
-def _rate_units(meta):
-    for tag in meta["tags"]:
-        if tag.startswith("dymos.state_units:"):
-            return tag.split(":", 1)[1]
-    u = meta["units"]
-    if u is None:
-        return None
-    from openmdao.utils.units import simplify_unit
-    return simplify_unit(f"({u})*s")
-
-
-#: ODE inputs that receive the time (dymos's names)
-TIME_INPUTS = ("time", "time_phase")
 #: key of the derivatives w.r.t. each lane's start time in the Jp dict of ms_jacobian (time-dependent ODEs)
 T0_KEY = "@t0"
-
-
-# A step below this fraction of |value| loses the difference to rounding (about eps/fraction
-# relative): it keeps the step sound for a variable whose ref is far below its magnitude.
-_FD_MIN_REL = 1e-3
-
-
-#: One-sided differences that disagree by more than this (relative to the larger) mark a kink:
-#: a smooth function's differ by O(h) ~ 1e-6, pchip's kink in a node at a bound by percents.
-_KINK_REL = 1e-3
-
-
-def fd_steps(rel, value, ref):
-    """Central-difference steps: rel times the variable's natural scale, its ref.
-
-    Scaling by |value| instead is wrong for variables that sit far from zero on a
-    scale much finer than their magnitude: the orbit radius is 6.4e6 m while the
-    trajectory varies it by ~1e4 m (its ref), so a relative step of 1e-5 was 64 m
-    and left O(h^2) truncation errors of ~1e-4 in the derivatives wrt r. The
-    floor _FD_MIN_REL * |value| bounds the rounding error when a ref is tiny.
-    Parameters keep steps relative to max(|value|, 1): most are not design
-    variables and have no declared scale, and their values are their scale.
-    """
-    return rel * np.maximum(ref, _FD_MIN_REL * np.abs(value))
-
-
-def _convert(item, kind, given, units, values, scales):
-    """item's `values` (affine) and `scales` (factor only) from the units `given` to `units`; then
-    item.given_units = None, so a second conversion (a rebuilt PhaseNumerics) does nothing."""
-    if given is None:
-        return
-    try:
-        fac, off = unit_conversion(given, units)
-    except (KeyError, ValueError, TypeError, AttributeError):
-        raise InputError(f"{kind} {item.name!r}: units {given!r} cannot be converted to its units {units!r}",
-                         key=f"{kind.replace(' ', '_')}s.{item.name}.units") from None
-    for a in values:
-        v = getattr(item, a)
-        if v is not None:
-            setattr(item, a, (np.asarray(v, dtype=float) + off) * fac if np.ndim(v) else (float(v) + off) * fac)
-    for a in scales:
-        v = getattr(item, a)
-        if v is not None:
-            setattr(item, a, v * abs(fac))
-    item.given_units = None
 
 
 class PhaseNumerics:
@@ -138,12 +81,10 @@ class PhaseNumerics:
         self.nc = spec.num_control_nodes
         self.nseg = spec.num_segments
         self.npath = npp
-        self._validate()
+        self.time_inputs = bind_phase(spec, self.cache)
         self.peaks = peak_specs(spec, self.cache.get(2).output_meta) if self.dense is not None else []
         self.npeak = len(self.peaks)
-        #: the lane vectors z and y of each mode (layout.py): False multiple, True single shooting
-        self.layouts = {single: LaneLayout(spec, self.nseg, npp, self.nc, self.peaks, single, self._raw_sizes())
-                        for single in (False, True)}
+        self._layouts = {}  # per transcription (layout())
         self._rhs_cache = {}
         self._tangents = None
         #: (name, lower, upper) of states or ODE outputs outside which a lane is stopped (the
@@ -152,107 +93,6 @@ class PhaseNumerics:
         #: a fed initial time (s) for the evaluations in progress (fed_initial_time): a number, or one per
         #: lane; None: spec.initial_time. A phase after a link starts when the previous one ends.
         self.t_initial = None
-
-    # ------------------------------------------------------------ set-up
-    def _validate(self):
-        spec = self.spec
-        ev2 = self.cache.get(2)
-        ev3 = self.cache.get(3)
-        ins, outs = ev2.input_meta, ev2.output_meta
-        rates = ev2.state_rate_sources()
-        if not spec.states:
-            raise InputError("a phase needs at least one state", key="states")
-        for s in spec.states:
-            # A state the ODE does not read (x, y of the brachistochrone) is fine
-            # as long as something gives its rate.
-            if s.name not in ins and s.rate_source is None and s.name not in rates:
-                raise InputError(f"state {s.name!r} is neither an input of {spec.ode_class.__name__} "
-                                 f"nor has a rate source; its inputs are {sorted(ins)} and its outputs "
-                                 f"{sorted(outs)}", key=f"states.{s.name}")
-            if s.rate_source is None:
-                if s.name not in rates:
-                    raise InputError(f"state {s.name!r} has no rate source: give rate_source= or tag "
-                                     f"an output 'dymos.state_rate_source:{s.name}'; outputs are "
-                                     f"{sorted(outs)}", key=f"states.{s.name}")
-                s.rate_source = rates[s.name]
-            elif s.rate_source not in outs:
-                raise InputError(f"rate source {s.rate_source!r} of state {s.name!r} is not an output "
-                                 f"of {spec.ode_class.__name__}; outputs are {sorted(outs)}",
-                                 key=f"states.{s.name}.rate_source")
-            s.units = ins[s.name]["units"] if s.name in ins else _rate_units(outs[s.rate_source])
-            s.in_ode = s.name in ins
-            # the rate source's units times s need not be the state's (the ODE input's): dymos's
-            # MinTimeClimbODE reads h in ft and gives h_dot in m/s. The rate is scaled to the state's.
-            s.rate_factor = 1.0
-            ru = _rate_units(outs[s.rate_source])
-            if s.in_ode and ru is not None and s.units is not None and ru != s.units:
-                s.rate_factor = float(unit_conversion(ru, s.units)[0])
-        for c in spec.controls:
-            if c.name not in ins:
-                raise InputError(f"control {c.name!r} is not an input of {spec.ode_class.__name__}; "
-                                 f"its inputs are {sorted(ins)}", key=f"controls.{c.name}")
-            c.units = ins[c.name]["units"]
-        for p in spec.params:
-            if p.name not in ins:
-                raise InputError(f"parameter {p.name!r} is not an input of {spec.ode_class.__name__}; "
-                                 f"its inputs are {sorted(ins)}", key=f"parameters.{p.name}")
-            sh2, sh3 = ins[p.name]["shape"], ev3.input_meta[p.name]["shape"]
-            p.dynamic = sh2[0] == 2 and sh3[0] == 3
-            p.shape = (1,) if p.dynamic else tuple(sh2)
-            p.val = np.broadcast_to(np.asarray(p.val, dtype=float), p.shape).copy()
-            if p.units is None:
-                p.units = ins[p.name]["units"]
-        # a time-dependent ODE: 'time' (the phase's initial time plus the time since its start) and
-        # 'time_phase' (the time since the phase's start), as dymos names them, fed where declared
-        self.time_inputs = []
-        for name in TIME_INPUTS:
-            if name in ins and name not in spec.control_names and name not in spec.param_names \
-                    and name not in spec.state_names:
-                fac, off = (1.0, 0.0)
-                units = ins[name]["units"]
-                if units is not None and units != "s":
-                    fac, off = unit_conversion("s", units)
-                self.time_inputs.append((name, fac, off))
-        known = set(spec.state_names) | set(spec.control_names) | set(outs)
-        for pc in spec.path_constraints + spec.boundary_constraints:
-            if pc.name not in known:
-                raise InputError(f"constraint on {pc.name!r}: not a state, control or ODE output; "
-                                 f"choose from {sorted(known)}", key=f"constraints.{pc.name}")
-        self._convert_given_units(outs)
-        for s in spec.states:
-            ev2.output_slot(s.rate_source)
-        if spec.duration_lower is not None and spec.duration_lower <= 0:
-            raise InputError(f"segment duration lower bound must be positive, got {spec.duration_lower}",
-                             key="duration.lower")
-        if (spec.duration_lower is not None and spec.duration_upper is not None
-                and spec.duration_lower > spec.duration_upper):
-            raise InputError(f"segment duration bounds are inconsistent: lower {spec.duration_lower} "
-                             f"> upper {spec.duration_upper}", key="duration")
-
-    def _convert_given_units(self, outs):
-        """Numbers given in other units (add_state(..., units=...), add_control, the constraints') to
-        the variables' own units, once; and the indices of path constraints checked."""
-        spec = self.spec
-        units = {s.name: s.units for s in spec.states}
-        units.update({c.name: c.units for c in spec.controls})
-        for s in spec.states:
-            _convert(s, "state", s.given_units, s.units, ("lower", "upper", "final_value"), ("ref", "defect_ref"))
-        for c in spec.controls:
-            _convert(c, "control", c.given_units, c.units, ("lower", "upper", "val"), ("ref",))
-        for kind, cons in (("path constraint", spec.path_constraints),
-                           ("boundary constraint", spec.boundary_constraints)):
-            for pc in cons:
-                u = units[pc.name] if pc.name in units else outs[pc.name]["units"]
-                _convert(pc, kind, pc.given_units, u, ("lower", "upper", "equals"), ("ref",))
-        for pc in spec.path_constraints:
-            shape = outs[pc.name]["shape"] if pc.name in outs and pc.name not in units else (2,)
-            k = int(np.prod(shape[1:]))
-            pc.node_size = k
-            if pc.indices is not None and (max(pc.indices) >= k or (pc.enforce == "intervals" and k > 1)):
-                raise InputError(f"path constraint {pc.name!r}: indices {pc.indices} "
-                                 + (f"with enforce='intervals' (one value per node only)" if k > 1 else
-                                    f"out of range: it has {k} value{'s' if k > 1 else ''} per node"),
-                                 key=f"path_constraints.{pc.name}.indices")
 
     @property
     def time_dependent(self) -> bool:
@@ -394,48 +234,49 @@ class PhaseNumerics:
                 controls = self.controls_at_times(U)
         return self._advance(ev, rhs, x0, dt, controls, pvals if (samples and self.npeak) else None, t0)
 
-    def layout(self, single=False) -> LaneLayout:
-        """The lane vectors' layout of multiple (single=False) or single shooting."""
-        return self.layouts[single]
-
-    def _raw_base(self, single):
-        """Lane outputs before the peaks' blocks: states, path states and controls, fraction flown."""
-        return self.layouts[single].raw_base
+    def layout(self, transcription) -> LaneLayout:
+        """The lane vectors' layout of this transcription (a MultipleShooting or SingleShooting)."""
+        L = self._layouts.get(transcription.name)
+        if L is None:
+            L = self._layouts[transcription.name] = transcription.lane_layout(self)
+        return L
 
     def _raw_sizes(self):
         """Per peak, the knots K of its interpolant: its lane block holds V (K) and S (K)."""
         return [self.dense.knots(pk.on_steps) for pk in self.peaks]
 
-    def _raw_blocks(self, Y, single, extra=()):
-        """Per peak: (V, S) views of lane outputs Y (L, ny_raw, *extra) as (L, [nseg,] K, *extra)."""
-        off = self._raw_base(single)
+    def _raw_blocks(self, Y, layout, extra=()):
+        """Per peak: (V, S) views of lane outputs Y (L, ny_raw, *extra) as (L, [rep,] K, *extra), rep
+        the layout's segments per lane (no axis for one)."""
+        off = layout.raw_base
+        rep = layout.rep
         L = Y.shape[0]
         out = []
         for K in self._raw_sizes():
-            n = 2 * K * (self.nseg if single else 1)
-            blk = Y[:, off:off + n].reshape((L,) + ((self.nseg,) if single else ()) + (2, K) + tuple(extra))
+            n = 2 * K * rep
+            blk = Y[:, off:off + n].reshape((L,) + ((rep,) if rep > 1 else ()) + (2, K) + tuple(extra))
             ax = -2 - len(extra)  # the (V, S) axis
             out.append((np.take(blk, 0, axis=ax), np.take(blk, 1, axis=ax)))
             off += n
         return out
 
-    def reduce_lanes(self, Y, single=False):
+    def reduce_lanes(self, Y, layout):
         """Lane outputs with the peaks' raw knot data (L, ny_raw) -> with the interval peaks (L, ny)."""
         if not self.npeak:
             return Y
-        parts = [Y[:, :self._raw_base(single)]]
-        for pk, (V, S) in zip(self.peaks, self._raw_blocks(Y, single)):
+        parts = [Y[:, :layout.raw_base]]
+        for pk, (V, S) in zip(self.peaks, self._raw_blocks(Y, layout)):
             parts.append(peak(V, S, self.dense.windows(pk.on_steps), pk.kind)[0].reshape(Y.shape[0], -1))
         return np.concatenate(parts, axis=1)
 
-    def reduce_jacobian(self, Y, J, single=False):
+    def reduce_jacobian(self, Y, J, layout):
         """Y (L, ny_raw), J = dY/dz (L, ny_raw, nz) -> d(reduce_lanes(Y))/dz (L, ny, nz)."""
         if not self.npeak:
             return J
         L, nz = Y.shape[0], J.shape[-1]
-        parts = [J[:, :self._raw_base(single)]]
-        for pk, (V, S), (dV, dS) in zip(self.peaks, self._raw_blocks(Y, single),
-                                        self._raw_blocks(J, single, (nz,))):
+        parts = [J[:, :layout.raw_base]]
+        for pk, (V, S), (dV, dS) in zip(self.peaks, self._raw_blocks(Y, layout),
+                                        self._raw_blocks(J, layout, (nz,))):
             d = peak_jacobian(V, S, dV, dS, self.dense.windows(pk.on_steps), pk.kind)
             parts.append(d.reshape(L, -1, nz))
         return np.concatenate(parts, axis=1)
@@ -581,207 +422,6 @@ class PhaseNumerics:
                     a[i] = b
             x = XF[i]
         return X0, XF, XP, UP, Q, FR
-
-    # ------------------------------------------------------------ multiple shooting
-    def ms_layout(self):
-        """Per-segment input vector z = [x0, U (u-major, node), dt]; output y = [xf, xpath, upath,
-        fraction flown, peaks]."""
-        L = self.layouts[False]
-        return L.nz, L.ny  # with the peaks reduced
-
-    def ms_eval_lanes(self, Z, pvals, raw=False, t0=0.0):
-        """Z (B, nz) per-lane segment inputs -> Y (B, ny); raw=True keeps the dense samples of the
-        interval peaks in place of the peaks (reduce_lanes turns them into the peaks); t0 as in
-        propagate."""
-        L = self.layouts[False]
-        zg, yg = L.zgroup, L.ygroup
-        nb = Z.shape[0]
-        x0 = np.ascontiguousarray(Z[:, zg["states"]].T)
-        U = Z[:, zg["controls"]].reshape(nb, self.nu, self.nc).transpose(1, 0, 2)
-        dt = Z[:, zg["durations"]][:, 0].copy()
-        xf, xp, up, q, fr = self._propagate_samples(x0, U, dt, pvals, t0=t0)
-        Y = np.empty((nb, L.ny_raw))
-        Y[:, yg["xf"]] = xf.T
-        Y[:, yg["xpath"]] = xp.transpose(2, 0, 1).reshape(nb, -1)
-        Y[:, yg["upath"]] = up.transpose(2, 0, 1).reshape(nb, -1)
-        Y[:, yg["flown"]] = fr[:, None]
-        if q:
-            Y[:, L.raw_base:] = np.concatenate([a.transpose(2, 0, 1).reshape(nb, -1) for a in q], axis=1)  # (B, 2, K) per peak
-        return Y if raw else self.reduce_lanes(Y)
-
-    def ms_z(self, X0, U, DT):
-        """X0 (nseg, nx), U (nseg, nu, nc), DT (nseg,) -> z (nseg, nz)."""
-        zg = self.layouts[False].zgroup
-        z = np.empty((self.nseg, self.layouts[False].nz))
-        z[:, zg["states"]] = X0
-        z[:, zg["controls"]] = np.reshape(U, (self.nseg, -1))
-        z[:, zg["durations"]] = np.reshape(DT, (self.nseg, 1))
-        return z
-
-    def ms_scale(self):
-        return self.layouts[False].z_scale(self.spec)
-
-    def _control_sides(self, z, h, single=False):
-        """+1 / -1 where a control node sits within a step of its lower / upper bound (0 elsewhere).
-
-        pchip's slopes switch rule where two secants change sign, so the interpolant is not
-        differentiable in a node that rests on a bound next to a flat neighbour: a central
-        difference there averages the two one-sided slopes (3-6 % off in the ascent), while the
-        optimiser can only move the node inwards. Those nodes get the one-sided difference into
-        the bounds. z, h: (..., nz) laid out as layout(single).
-        """
-        side = np.zeros(z.shape)
-        if self.spec.control_interp != "pchip":
-            return side
-        for c in self.spec.controls:
-            idx = self.layouts[single].z[f"controls:{c.name}"][0]
-            cols = slice(idx[0], idx[-1] + 1)  # a view: the sides are written through it
-            zc, hc = z[..., cols], h[..., cols]
-            sc = side[..., cols]
-            if c.lower is not None:
-                sc[zc - hc <= c.lower] = 1.0
-            if c.upper is not None:
-                sc[zc + hc >= c.upper] = -1.0
-        return side
-
-    @staticmethod
-    def _differences(y0, yp, ym, h, side, fill_failed=True):
-        """Central differences; one-sided into the bounds (side +1: forward, -1: backward) where
-        the two one-sided differences disagree, that is at a kink. Where they agree the function
-        is smooth there and the central difference is the more accurate.
-        With fill_failed, a perturbed copy that failed (non-finite) gives the one-sided difference
-        with the other copy, and a column whose two copies both failed is zero, so that one failed
-        copy never ends a solve at an accepted point; without, such columns stay non-finite (for a
-        caller that has a better fallback: the exact sensitivities).
-        y0 (..., ny); yp, ym (..., nz, ny); h, side (..., nz)."""
-        h = h[..., None]
-        with np.errstate(invalid="ignore"):
-            central = (yp - ym) / (2.0 * h)
-        bad_p = ~np.isfinite(yp).all(axis=-1)[..., None]
-        bad_m = ~np.isfinite(ym).all(axis=-1)[..., None]
-        failed = fill_failed and (bad_p.any() or bad_m.any())
-        if not side.any() and not failed:
-            return central
-        with np.errstate(invalid="ignore"):
-            fwd = (yp - y0[..., None, :]) / h
-            bwd = (y0[..., None, :] - ym) / h
-            size = np.maximum(np.abs(fwd).max(axis=-1), np.abs(bwd).max(axis=-1))
-            kink = np.abs(fwd - bwd).max(axis=-1) > _KINK_REL * size
-        s = np.where(kink, side, 0.0)[..., None]
-        out = np.where(s > 0, fwd, np.where(s < 0, bwd, central))
-        if failed:
-            out = np.where(bad_p, np.where(bad_m, 0.0, bwd), np.where(bad_m, fwd, out))
-        return out
-
-    def ms_jacobian(self, z, pvals, param_derivs=(), t0=None, fill_failed=True):
-        """Central differences of every segment, all perturbed copies in one batch (failed copies as
-        `_differences` says).
-
-        Returns y (nseg, ny), J (nseg, ny, nz) and, per parameter name in
-        param_derivs, Jp (nseg, ny, size). t0 (nseg,): each segment's start time since the
-        phase's start; for a time-dependent ODE, Jp[T0_KEY] (nseg, ny, 1) is the derivative
-        w.r.t. it (the component chains it into the earlier segments' durations).
-        """
-        nseg, nz = z.shape
-        h = fd_steps(self.spec.fd_step, z, self.ms_scale()[None, :])
-        eye = np.eye(nz)
-        # lanes: [nominal] + [seg, col, +/-] (+ [seg, start time +/-])
-        pert = np.stack([eye, -eye], axis=1)[None] * h[:, :, None, None]  # (nseg, nz, 2, nz)
-        Zp = (z[:, None, None, :] + pert).reshape(-1, nz)
-        Zall = np.concatenate([z, Zp], axis=0)
-        timed = self.time_dependent
-        t0 = np.zeros(nseg) if t0 is None else np.asarray(t0, dtype=float)
-        T0 = 0.0
-        if timed:
-            ht = self.spec.fd_step * self.spec.duration_ref
-            Zall = np.concatenate([Zall, z, z], axis=0)
-            T0 = np.concatenate([t0, np.repeat(t0, 2 * nz), t0 + ht, t0 - ht])
-        Y = self.ms_eval_lanes(Zall, pvals, raw=True, t0=T0)
-        y0 = Y[:nseg]
-        Yp = Y[nseg:nseg + nseg * nz * 2].reshape(nseg, nz, 2, -1)
-        side = self._control_sides(z, h)
-        J = self._differences(y0, Yp[:, :, 0], Yp[:, :, 1], h, side, fill_failed).transpose(0, 2, 1)
-        Jp = self._param_jacobian(lambda pv: self.ms_eval_lanes(z, pv, raw=True, t0=t0), pvals, param_derivs)
-        if timed:
-            Yt = Y[nseg + nseg * nz * 2:]
-            Jp[T0_KEY] = ((Yt[:nseg] - Yt[nseg:]) / (2 * ht))[:, :, None]
-        Jp = {k: self.reduce_jacobian(y0, v) for k, v in Jp.items()}
-        return self.reduce_lanes(y0), self.reduce_jacobian(y0, J), Jp
-
-    def ms_jacobian_exact(self, z, pvals, param_derivs=(), t0=None):
-        """ms_jacobian by forward sensitivities of the RK map with the ODE's own partials
-        (mdo.transcription.exact): the derivative of exactly what ms_eval_lanes computes."""
-        return self.exact_tangents().jacobian(z, pvals, param_derivs, t0)
-
-    def exact_tangents(self):
-        if self._tangents is None:
-            from mdo.transcription.exact import SegmentTangents
-            self._tangents = SegmentTangents(self)
-        return self._tangents
-
-    def _param_jacobian(self, evaluate, pvals, param_derivs):
-        """Central differences w.r.t. each named parameter, one element at a time.
-
-        Parameters have no declared scale, so the step is relative to max(|value|, 1).
-        Returns {name: array (..., size)}, the trailing axis over the parameter's elements.
-        """
-        Jp = {}
-        for name in param_derivs:
-            base = np.asarray(pvals[name], dtype=float).ravel()
-            cols = []
-            for k in range(base.size):
-                hk = self.spec.fd_step * max(abs(base[k]), 1.0)
-                outs = []
-                for sgn in (1.0, -1.0):
-                    b = base.copy()
-                    b[k] += sgn * hk
-                    outs.append(evaluate({**pvals, name: b.reshape(np.shape(pvals[name]))}))
-                cols.append((outs[0] - outs[1]) / (2 * hk))
-            Jp[name] = np.stack(cols, axis=-1)
-        return Jp
-
-    # ------------------------------------------------------------ single shooting
-    def ss_layout(self):
-        L = self.layouts[True]
-        return L.nz, L.ny  # with the peaks reduced
-
-    def ss_eval_lanes(self, Z, pvals, raw=False):
-        """Z (B, nz) = [xinit, U (u, seg, node), DT] -> Y (B, ny) = [X0, XF, XP, UP, FR, PK] (var, seg, ...;
-        FR the fraction of each segment flown); raw as in ms_eval_lanes."""
-        L = self.layouts[True]
-        zg, yg = L.zgroup, L.ygroup
-        nb = Z.shape[0]
-        xinit = np.ascontiguousarray(Z[:, zg["states"]].T)
-        U = Z[:, zg["controls"]].reshape(nb, self.nu, self.nseg, self.nc).transpose(1, 0, 2, 3)
-        DT = Z[:, zg["durations"]]
-        X0, XF, XP, UP, Q, FR = self._chain(xinit, U, DT, pvals, self.npeak > 0)
-        Y = np.empty((nb, L.ny_raw))
-        Y[:, yg["x0"]] = X0.transpose(2, 1, 0).reshape(nb, -1)
-        Y[:, yg["xf"]] = XF.transpose(2, 1, 0).reshape(nb, -1)
-        Y[:, yg["xpath"]] = XP.transpose(3, 1, 0, 2).reshape(nb, -1)
-        Y[:, yg["upath"]] = UP.transpose(3, 1, 0, 2).reshape(nb, -1)
-        Y[:, yg["flown"]] = FR.T
-        if Q:
-            Y[:, L.raw_base:] = np.concatenate([a.transpose(3, 0, 1, 2).reshape(nb, -1) for a in Q],
-                                               axis=1)  # (B, seg, 2, K) per peak
-        return Y if raw else self.reduce_lanes(Y, single=True)
-
-    def ss_scale(self):
-        return self.layouts[True].z_scale(self.spec)
-
-    def ss_jacobian(self, z, pvals, param_derivs=()):
-        nz = z.size
-        h = fd_steps(self.spec.fd_step, z, self.ss_scale())
-        eye = np.eye(nz) * h[:, None]
-        Zall = np.concatenate([z[None, :], z[None, :] + eye, z[None, :] - eye], axis=0)
-        Y = self.ss_eval_lanes(Zall, pvals, raw=True)
-        y0 = Y[:1]
-        side = self._control_sides(z, h, single=True)
-        J = self._differences(y0[0], Y[1:nz + 1], Y[nz + 1:], h, side).T
-        Jp = self._param_jacobian(lambda pv: self.ss_eval_lanes(z[None, :], pv, raw=True)[0], pvals,
-                                  param_derivs)
-        Jp = {k: self.reduce_jacobian(y0, v[None], single=True)[0] for k, v in Jp.items()}
-        return self.reduce_lanes(y0, single=True)[0], self.reduce_jacobian(y0, J[None], single=True)[0], Jp
 
     # ------------------------------------------------------------ path ODE
     def path_outputs(self, XP, UP, pvals, names, DT=None):

@@ -17,6 +17,24 @@ from mdo.transcription.numerics import PhaseNumerics
 from mdo.transcription.spec import (BoundaryConstraint, ControlSpec, ParamSpec, PathConstraint,
                                     PhaseSpec, StateSpec, TimeOptions)
 from mdo.transcription.timing import PhaseTimeComp
+from mdo.transcription.transcriptions import MultipleShooting, as_transcription
+
+_GRID_DEFAULTS = dict(num_segments=4, num_control_nodes=3, steps_per_segment=10, method="bs3")
+
+
+def _grid(transcription, **given):
+    """The phase's grid: each option as given to the Phase or by its transcription (not both,
+    unless they agree), else the default; num_path_points defaults to steps_per_segment + 1."""
+    own = {} if transcription is None else transcription.grid
+    grid = {}
+    for k, v in given.items():
+        if v is not None and k in own and own[k] != v:
+            raise InputError(f"Phase: {k}={v!r} and its transcription's {k}={own[k]!r} disagree; give it once",
+                             key=k)
+        grid[k] = v if v is not None else own.get(k, _GRID_DEFAULTS.get(k))
+    if grid["num_path_points"] is None:
+        grid["num_path_points"] = grid["steps_per_segment"] + 1
+    return grid
 
 #: dymos set_time_options options this transcription has no counterpart for
 _DYMOS_TIME_UNSUPPORTED = ("name", "targets", "time_phase_targets", "t_initial_targets", "t_duration_targets",
@@ -27,35 +45,37 @@ _DYMOS_TIME_UNSUPPORTED = ("name", "targets", "time_phase_targets", "t_initial_t
 
 class Phase(om.Group):
     """fd_step: the propagation's central-difference step as a fraction of each variable's ref
-    (state, control and duration refs; numerics.fd_steps). dense_samples_per_step: samples per
+    (state, control and duration refs; differences.fd_steps). dense_samples_per_step: samples per
     RK step of the dense output on which path constraints with enforce='intervals' are taken.
     derivatives: the propagation's partials in multiple shooting, 'exact' (forward sensitivities
     of the RK map with the ODE's own partials) or 'fd' (central differences); single shooting
-    always uses central differences. initial_time (s): the phase's start time. An ODE input named
+    always uses central differences. transcription: MultipleShooting(...) or SingleShooting(...) (or
+    their names) for this phase, optionally carrying its grid (num_segments, num_control_nodes,
+    steps_per_segment, method, num_path_points, also accepted here; defaults 4, 3, 10, 'bs3', steps + 1);
+    None: the Trajectory's. initial_time (s): the phase's start time. An ODE input named
     'time' receives initial_time plus the time since the phase's start, one named 'time_phase'
     the time since the phase's start (dymos's names), at every stage and path point."""
 
-    def __init__(self, ode_class, ode_options=None, num_segments=4, num_control_nodes=3,
-                 steps_per_segment=10, method="bs3", control_interp="pchip", num_path_points=None,
+    def __init__(self, ode_class, ode_options=None, num_segments=None, num_control_nodes=None,
+                 steps_per_segment=None, method=None, control_interp="pchip", num_path_points=None,
                  fd_step=1e-5, fd_in_compute=False, dense_samples_per_step=4, derivatives="fd",
-                 initial_time=0.0, **kwargs):
+                 initial_time=0.0, transcription=None, **kwargs):
         super().__init__(**kwargs)
         self.fd_in_compute = fd_in_compute
         if derivatives not in ("fd", "exact"):
             raise InputError(f"derivatives must be 'exact' or 'fd', got {derivatives!r}", key="derivatives")
         self.derivatives = derivatives
-        if int(num_control_nodes) != num_control_nodes or num_control_nodes < 2:
-            raise InputError(f"num_control_nodes must be an integer >= 2, got {num_control_nodes!r}",
+        #: the phase's own transcription (None: the Trajectory's); `transcription` is the one in use
+        self.own_transcription = None if transcription is None else as_transcription(transcription)
+        grid = _grid(self.own_transcription, num_segments=num_segments, num_control_nodes=num_control_nodes,
+                     steps_per_segment=steps_per_segment, method=method, num_path_points=num_path_points)
+        if int(grid["num_control_nodes"]) != grid["num_control_nodes"] or grid["num_control_nodes"] < 2:
+            raise InputError(f"num_control_nodes must be an integer >= 2, got {grid['num_control_nodes']!r}",
                              key="num_control_nodes")
-        if num_path_points is None:
-            num_path_points = steps_per_segment + 1
-        self.spec = PhaseSpec(ode_class=ode_class, ode_options=dict(ode_options or {}),
-                              num_segments=num_segments, num_control_nodes=num_control_nodes,
-                              steps_per_segment=steps_per_segment, method=method,
-                              control_interp=control_interp, num_path_points=num_path_points,
-                              fd_step=fd_step, dense_samples_per_step=dense_samples_per_step,
-                              initial_time=float(initial_time))
-        self.mode = "multiple"  # the Trajectory sets this before setup
+        self.spec = PhaseSpec(ode_class=ode_class, ode_options=dict(ode_options or {}), **grid,
+                              control_interp=control_interp, fd_step=fd_step,
+                              dense_samples_per_step=dense_samples_per_step, initial_time=float(initial_time))
+        self.transcription = self.own_transcription or MultipleShooting()  # the Trajectory's, at its setup
         self.is_first = True
         self.bounds_as_constraints = False  # the Trajectory sets this before setup
         # control continuity across a phase link, set by the Trajectory before setup: controls whose
@@ -272,16 +292,12 @@ class Phase(om.Group):
     # -------------------------------------------------------------- build
     def setup(self):
         N = self.numerics
+        tr = self.transcription
         spec = self.spec
         nseg, nc, P = N.nseg, N.nc, N.npath
         nn = nseg * P
-        single = self.mode == "single"
         ivc = self.add_subsystem("design", om.IndepVarComp())
-        if not single:
-            for s in spec.states:
-                val = np.zeros(nseg)
-                val[0] = self.initial_values.get(s.name, 0.0)  # Trajectory.set_initial_state
-                ivc.add_output(f"states:{s.name}", val=val, units=s.units)
+        tr.add_state_design(self, ivc)
         for c in spec.controls:
             ivc.add_output(f"controls:{c.name}", val=np.full((nseg, nc), c.val), units=c.units)
         d0 = spec.duration_lower if spec.duration_lower is not None else 1.0
@@ -296,16 +312,14 @@ class Phase(om.Group):
                 if self.feeds_time:
                     self.connect("design.t_initial", "propagate.t_initial")
 
-        prop_promotes = [f"parameters:{p.name}" for p in spec.params]
-        if single:
-            prop_promotes += [f"initial_states:{s.name}" for s in spec.states]
-        self.add_subsystem("propagate", PropagationComp(numerics=N, mode=self.mode,
+        prop_promotes = [f"parameters:{p.name}" for p in spec.params] + tr.propagation_promotes(spec)
+        self.add_subsystem("propagate", PropagationComp(numerics=N, transcription=tr,
                                                        fd_in_compute=self.fd_in_compute,
                                                        derivatives=self.derivatives,
                                                        t_initial_input=self.feeds_time),
                            promotes_inputs=prop_promotes)
         self.add_subsystem("ode", spec.ode_class(num_nodes=nn, **spec.ode_options))
-        self.add_subsystem("continuity", ContinuityComp(numerics=N, mode=self.mode))
+        self.add_subsystem("continuity", ContinuityComp(numerics=N, **tr.continuity_options()))
 
         for c in spec.controls:
             self.connect(f"design.controls:{c.name}", f"propagate.controls:{c.name}")
@@ -328,11 +342,7 @@ class Phase(om.Group):
         for s in spec.states:
             if s.in_ode:
                 self.connect(f"propagate.path:states:{s.name}", f"ode.{s.name}")
-            if not single:
-                self.connect(f"design.states:{s.name}", f"propagate.states:{s.name}")
-                if nseg > 1:
-                    self.connect(f"design.states:{s.name}", f"continuity.states:{s.name}")
-                    self.connect(f"propagate.x_final:{s.name}", f"continuity.x_final:{s.name}")
+        tr.connect_states(self)
         for p in spec.params:
             if p.dynamic:
                 self.promotes("ode", inputs=[(p.name, f"parameters:{p.name}")],
@@ -340,12 +350,7 @@ class Phase(om.Group):
             else:
                 self.promotes("ode", inputs=[(p.name, f"parameters:{p.name}")])
             self.set_input_defaults(f"parameters:{p.name}", val=p.val, units=p.units)
-        if single:
-            for s in spec.states:
-                if s.name in self.initial_values:
-                    self.set_input_defaults(f"initial_states:{s.name}", val=self.initial_values[s.name],
-                                            units=s.units)
-        self._add_problem_terms(single)
+        self._add_problem_terms()
 
     def _dv(self, name, lower, upper, ref, indices, label):
         """A design variable; with bounds_as_constraints its bounds become linear inequality
@@ -357,46 +362,6 @@ class Phase(om.Group):
                                 alias=f"{self.pathname}.bounds:{label}")
         else:
             self.add_design_var(name, lower=lower, upper=upper, ref=ref, indices=indices)
-
-    def _control_dv(self, c):
-        """Control nodes as design variables, each duplicated node bounded once.
-
-        A node that an equality constraint ties to another one (the first node of a segment to the
-        last node of the previous segment, the first node of a linked phase to the previous phase's
-        last node) carries no bounds of its own: its partner carries the intersection of both. With
-        both copies bounded, a control on its bound at a segment end gives three active constraints
-        (two bounds and the tie) on two variables; SLSQP's least-squares subproblem is then
-        degenerate, its multipliers are not unique, and near the optimum its line searches cycle.
-        """
-        nseg, nc = self.spec.num_segments, self.spec.num_control_nodes
-        name, label = f"design.controls:{c.name}", f"controls:{c.name}"
-        if (c.lower is None and c.upper is None) or self.mode == "single":
-            # single shooting (global search, sampling in the bounds) keeps every node's box
-            self._dv(name, c.lower, c.upper, c.ref, None, label)
-            return
-        size = nseg * nc
-        lo = np.full(size, -np.inf if c.lower is None else float(c.lower))
-        hi = np.full(size, np.inf if c.upper is None else float(c.upper))
-        free = np.ones(size, dtype=bool)
-        if c.continuity:
-            free[np.arange(1, nseg) * nc] = False
-            if c.name in self.linked_initial_controls:
-                free[0] = False
-            nlo, nhi = self.next_phase_control_bounds.get(c.name, (None, None))
-            if nlo is not None:
-                lo[-1] = max(lo[-1], float(nlo))
-            if nhi is not None:
-                hi[-1] = min(hi[-1], float(nhi))
-        if self.bounds_as_constraints:
-            idx = np.nonzero(free)[0]
-            self.add_design_var(name, ref=c.ref)
-            self.add_constraint(name, lower=lo[idx] if np.all(np.isfinite(lo)) else None,
-                                upper=hi[idx] if np.all(np.isfinite(hi)) else None, ref=c.ref,
-                                indices=idx, flat_indices=True, linear=True,
-                                alias=f"{self.pathname}.bounds:{label}")
-        else:
-            lo[~free], hi[~free] = -np.inf, np.inf
-            self.add_design_var(name, lower=lo.reshape(nseg, nc), upper=hi.reshape(nseg, nc), ref=c.ref)
 
     def _add_time_terms(self):
         """set_time_options: the duration constraint; a first phase's free initial time. (A linked
@@ -414,31 +379,20 @@ class Phase(om.Group):
             lo, hi = o.initial_bounds or (None, None)
             self._dv("design.t_initial", lo, hi, o.initial_ref, None, "t_initial")
 
-    def _add_problem_terms(self, single):
+    def _add_problem_terms(self):
+        tr = self.transcription
         spec = self.spec
         nseg = spec.num_segments
-        if not single:
-            for s in spec.states:
-                idx = list(range(1, nseg)) if (s.fix_initial and self.is_first) else None
-                if idx is None or idx:
-                    self._dv(f"design.states:{s.name}", s.lower, s.upper, s.ref, idx, f"states:{s.name}")
-                if nseg > 1:
-                    self.add_constraint(f"continuity.defects:{s.name}", equals=0.0,
-                                        ref=s.defect_ref or s.ref)
+        tr.add_state_terms(self)
         for c in spec.controls:
             if c.opt:
-                self._control_dv(c)
+                tr.add_control_design_var(self, c)
                 if nseg > 1 and c.continuity:
                     self.add_constraint(f"continuity.control_jumps:{c.name}", equals=0.0, ref=c.ref)
         self._dv("design.t_duration", spec.duration_lower, spec.duration_upper, spec.duration_ref, None,
                  "t_duration")
         self._add_time_terms()
-        if single and self.validity:
-            # grades a candidate stopped at the edge of the domain by the time it did not fly
-            # (single shooting: the global search's problem). Not in multiple shooting: there the
-            # stop shows in the defects, and a constraint without gradient that is violated
-            # makes SLSQP's linearised constraints incompatible.
-            self.add_constraint("propagate.t_unflown", upper=0.0, ref=spec.duration_ref)
+        tr.add_domain_terms(self)
         for s in spec.states:
             if s.fix_final:
                 spec.boundary_constraints.append(

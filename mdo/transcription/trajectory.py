@@ -1,11 +1,12 @@
 """Trajectory: phases in sequence, their linkage (eq. 3) and the objective of eq. 4.
 
-transcription='multiple' is the NLP of eq. 4 for gradient drivers;
-transcription='single' propagates the states through all segments and
+MultipleShooting() (or 'multiple') is the NLP of eq. 4 for gradient drivers;
+SingleShooting() (or 'single') propagates the states through all segments and
 phases, leaving controls, durations and parameters as the only variables
-(eq. 5, for AIDEA and the heuristic). Both build the same outputs, so
-constraint and objective names do not depend on the mode (except that the
-defects exist only in multiple shooting).
+(eq. 5, for AIDEA and the heuristic). The Trajectory's transcription holds for
+every phase without its own (Phase(transcription=...)). Both build the same
+outputs, so constraint and objective names do not depend on the transcription
+(except that the defects exist only in multiple shooting).
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import openmdao.api as om
 from mdo.errors import InputError
 from mdo.transcription.formulas import link_residual, objective
 from mdo.transcription.phase import Phase
+from mdo.transcription.transcriptions import as_transcription
 
 
 class LinkageComp(om.ExplicitComponent):
@@ -67,17 +69,18 @@ class ObjectiveComp(om.ExplicitComponent):
 class Trajectory(om.Group):
     def __init__(self, transcription="multiple", direct_solver=True, bounds_as_constraints=False, **kwargs):
         super().__init__(**kwargs)
-        # Multiple shooting only: the segment-state, control and duration bounds as linear
-        # inequality constraints rather than design-variable bounds (much faster SLSQP
-        # iterations; the optimiser may then step slightly outside them in a line search).
-        self.bounds_as_constraints = bool(bounds_as_constraints) and transcription == "multiple"
+        #: the transcription of every phase without its own (Phase(transcription=...))
+        self.transcription = as_transcription(transcription)
+        if self.transcription.grid:
+            raise InputError(f"Trajectory(transcription={self.transcription!r}): a grid belongs to a phase; give "
+                             f"it to Phase(transcription=...) or as Phase keywords", key="transcription")
+        # the segment-state, control and duration bounds as linear inequality constraints rather than
+        # design-variable bounds, where the transcription offers it (much faster SLSQP iterations; the
+        # optimiser may then step slightly outside them in a line search)
+        self.bounds_as_constraints = bool(bounds_as_constraints) and self.transcription.bounds_as_constraints
         # The model is feed-forward; one sparse LU of the assembled Jacobian makes
         # each colored total-derivative solve a cheap back-substitution.
         self._direct = direct_solver
-        if transcription not in ("multiple", "single"):
-            raise InputError(f"transcription must be 'multiple' or 'single', got {transcription!r}",
-                             key="transcription")
-        self.transcription = transcription
         self.phases: dict[str, Phase] = {}
         self.links: list[tuple[str, str]] = []
         self.link_vars: dict[tuple[str, str], set | None] = {}  # None: every shared state and control
@@ -168,6 +171,10 @@ class Trajectory(om.Group):
                              f"would bypass its objective component", key="objective")
         return super().add_objective(name, *args, **kwargs)
 
+    def phase_transcription(self, name):
+        """The transcription of phase `name`: its own, else the Trajectory's."""
+        return self.phases[name].own_transcription or self.transcription
+
     # ------------------------------------------------------------ build
     def _link_items(self):
         items = []
@@ -187,18 +194,13 @@ class Trajectory(om.Group):
             raise InputError("a trajectory needs at least one phase", key="phases")
         if self._direct:
             self.linear_solver = om.DirectSolver(assemble_jac=True)
-        single = self.transcription == "single"
         names = list(self.phases)
         linked_b = {b for _, b in self.links}
         items = self._link_items()
-        if single:
-            for (a, b), only in self.link_vars.items():
-                skipped = set(self.phases[a].spec.state_names) & set(self.phases[b].spec.state_names) - \
-                    (only if only is not None else set(self.phases[b].spec.state_names))
-                if skipped:
-                    raise InputError(f"link_phases: single shooting propagates {b!r} on from {a!r}'s end "
-                                     f"state, so every shared state is linked; vars leaves out "
-                                     f"{sorted(skipped)}", key="links.vars")
+        for name, ph in self.phases.items():
+            ph.transcription = self.phase_transcription(name)
+        for (a, b), only in self.link_vars.items():
+            self.phases[b].transcription.check_link(self, a, b, only)
         for ph in self.phases.values():
             ph.linked_initial_controls = set()
             ph.next_phase_control_bounds = {}
@@ -212,13 +214,12 @@ class Trajectory(om.Group):
         self.uses_time = any(ph.spec.time_options is not None for ph in self.phases.values()) or any(
             "time" in [t[0] for t in self.phases[b].numerics.time_inputs] for b in linked_b)
         for i, (name, ph) in enumerate(self.phases.items()):
-            ph.mode = self.transcription
             ph.is_first = name not in linked_b
             ph.time_comp = self.uses_time
             # the ODE reads 'time': the phase's initial time (its own, or the previous phase's final time)
             # is fed to it as an input
             ph.feeds_time = self.uses_time and "time" in [t[0] for t in ph.numerics.time_inputs]
-            ph.bounds_as_constraints = self.bounds_as_constraints
+            ph.bounds_as_constraints = self.bounds_as_constraints and ph.transcription.bounds_as_constraints
             ph.initial_values = dict(self.initial_values) if i == 0 else {}
             # a phase without parameters has nothing to promote (OpenMDAO rejects a pattern that
             # matches nothing)
@@ -236,23 +237,18 @@ class Trajectory(om.Group):
 
         links = []
         for kind, a, b, var, sp in items:
-            nseg_a = self.phases[a].spec.num_segments
             lname = f"{a}__{b}:{var}"
-            if kind == "state":
-                if single:
-                    self.connect(f"{a}.propagate.x_final:{var}", f"{b}.initial_states:{var}",
-                                 src_indices=[nseg_a - 1])
-                    continue
-                links.append((lname, sp.units, sp, a, b, var, kind))
-            else:
-                links.append((lname, sp.units, sp, a, b, var, kind))
+            if kind == "state" and self.phases[b].transcription.link_state_by_connection(self, a, b, var):
+                continue
+            links.append((lname, sp.units, sp, a, b, var, kind))
         if links:
             self.add_subsystem("linkage", LinkageComp(links=[(l[0], l[1]) for l in links]))
             for lname, units, sp, a, b, var, kind in links:
                 if kind == "state":
                     na = self.phases[a].spec.num_segments
                     self.connect(f"{a}.propagate.x_final:{var}", f"linkage.{lname}:a", src_indices=[na - 1])
-                    self.connect(f"{b}.design.states:{var}", f"linkage.{lname}:b", src_indices=[0])
+                    start, _ = self.phases[b].transcription.initial_state_variable(b, var)
+                    self.connect(start, f"linkage.{lname}:b", src_indices=[0])
                     self.add_constraint(f"linkage.{lname}", equals=0.0, ref=sp.defect_ref or sp.ref)
                 else:
                     na = self.phases[a].spec.num_segments
@@ -266,13 +262,8 @@ class Trajectory(om.Group):
         self._links = links
         if self.uses_time:
             self._link_times()
-        # single shooting: free initial states of the first phase are design variables
         first = self.phases[names[0]]
-        if single:
-            for s in first.spec.states:
-                if not s.fix_initial:
-                    self.add_design_var(f"{names[0]}.initial_states:{s.name}", lower=s.lower,
-                                        upper=s.upper, ref=s.ref)
+        first.transcription.add_trajectory_terms(self, names[0], first)
         self._add_objective()
 
     def _link_times(self):
