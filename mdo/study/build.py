@@ -104,7 +104,7 @@ def build_problem(study: Study, mode: str = "multiple", steps: tuple[int, ...] |
     prob = om.Problem(model=traj, reports=False)
     if isinstance(driver, Driver):
         prob.driver = driver
-    elif driver and mode == "multiple":
+    elif driver and traj.transcription.gradient_nlp:
         n = study.nlp
         prob.driver = BackoffScipyDriver(optimizer=n.optimizer, maxiter=n.maxiter, tol=n.tol, disp=False)
         prob.driver.declare_coloring(show_summary=False, show_sparsity=False)

@@ -35,6 +35,7 @@ import numpy as np
 
 from mdo.transcription.formulas import control_jumps, link_residual, objective, path_times, unflown_time
 from mdo.transcription.timing import phase_times
+from mdo.transcription.validity import impossible_candidates
 
 _log = logging.getLogger(__name__)
 
@@ -145,6 +146,7 @@ class BatchEvaluator:
                 if nu else np.zeros((0, n, nseg, nc))
             DT = inp[f"{pn}.design.t_duration"]
             pv_all = {p.name: inp[f"parameters:{p.name}"] for p in spec.params}
+            bad |= impossible_candidates(spec, pv_all, n)  # failed candidates, however finite their flight
             groups = self._param_groups(spec, pv_all, n)
             X0 = np.empty((nseg, nx, n))
             XF = np.empty_like(X0)

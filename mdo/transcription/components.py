@@ -9,6 +9,7 @@ import openmdao.api as om
 from mdo.transcription.formulas import control_jumps, path_times, state_defects, unflown_time
 from mdo.transcription.numerics import T0_KEY, PhaseNumerics
 from mdo.transcription.transcriptions.base import Transcription
+from mdo.transcription.validity import impossible_parameters
 
 class PropagationComp(om.ExplicitComponent):
     """Propagates a phase's segments with the fixed-step RK, as its transcription lays them out in
@@ -166,6 +167,10 @@ class PropagationComp(om.ExplicitComponent):
                                    f"{'have' if bad.size > 1 else 'has'} {dt[bad].tolist()} s")
         z = self._z(inputs)
         pv = self._pvals(inputs)
+        wrong = impossible_parameters(N.spec, pv)
+        if wrong:
+            raise om.AnalysisError(f"{self.pathname}: " + "; ".join(
+                f"parameter {name!r} = {np.ravel(pv[name]).tolist()} is outside its physical domain" for name in wrong))
         self._cache = None
         y = None
         if self.options["fd_in_compute"] and not self._derivs and not self._exact and not self._timed \

@@ -4,16 +4,7 @@ Layouts: states (nx, B); control nodes (nu, B, nc); durations (B,). A "lane" is
 one independent trajectory of the batch: a segment, a candidate, or a
 perturbed copy of either.
 
-The model's domain. Every segment is propagated with lanes stopped at the edge of the domain
-(mdo.propagation.rk.propagate_fixed): a lane whose Runge-Kutta step ends where its rates are
-not finite, or where a state or ODE output named in `domain_checks` (the phase's validity
-checks: name, lower, upper) is out of its range, keeps the start of that step, its last state
-inside the domain, with zero rates, to the end of the segment. So every value computed from finite inputs is finite -- a random
-candidate in the bounds gives finite segment end states, path points and defects -- and the
-stop shows up where it belongs: in the constraints (the stop state is far from where the
-segment should have gone) and in the fraction of the segment flown (1 for a lane never
-stopped), which the propagation returns with the states. The next segment starts from its
-own initial state (in single shooting, the previous segment's end state, so from the stop).
+A lane stopped at the edge of the model's domain: mdo.transcription.validity.
 """
 from __future__ import annotations
 
@@ -21,16 +12,16 @@ import contextlib
 import logging
 
 import numpy as np
-from openmdao.utils.units import unit_conversion
 
 from mdo.errors import InputError
 from mdo.propagation.fast_ode import FastODECache
 from mdo.propagation.rk import FixedStepPlan, propagate_fixed
 from mdo.transcription.controls import Interpolant, cgl_nodes
 from mdo.transcription.layout import LaneLayout
-from mdo.transcription.ode_binding import TIME_INPUTS, bind_phase  # noqa: F401  (TIME_INPUTS: its old home)
+from mdo.transcription.ode_binding import bind_phase
 from mdo.transcription.ode_nodes import evaluate_nodes, node_outputs
-from mdo.transcription.peaks import DenseGrid, peak, peak_jacobian, peak_specs, sample_slopes
+from mdo.transcription.validity import domain_test
+from mdo.transcription.peaks import DenseGrid, LanePeaks, peak_specs, sample_slopes
 from mdo.transcription.spec import PhaseSpec
 
 _log = logging.getLogger(__name__)
@@ -84,6 +75,8 @@ class PhaseNumerics:
         self.time_inputs = bind_phase(spec, self.cache)
         self.peaks = peak_specs(spec, self.cache.get(2).output_meta) if self.dense is not None else []
         self.npeak = len(self.peaks)
+        self.lane_peaks = LanePeaks(self.peaks, self.dense, npp)
+        self.reduce_lanes, self.reduce_jacobian = self.lane_peaks.reduce_lanes, self.lane_peaks.reduce_jacobian
         self._layouts = {}  # per transcription (layout())
         self._rhs_cache = {}
         self._tangents = None
@@ -157,30 +150,7 @@ class PhaseNumerics:
         return None if np.all(f == 1.0) else f[:, None]
 
     def _domain(self, ev):
-        """domain(x) -> (B,) bool, lanes outside the domain_checks at the stage just evaluated by
-        ev (whose outputs still hold that stage's values); None without checks."""
-        rows = {s.name: i for i, s in enumerate(self.spec.states)}
-        checks = []
-        for name, lo, hi in self.domain_checks:
-            if name in rows:
-                checks.append((rows[name], None, lo, hi))
-            elif name in ev.output_meta:
-                checks.append((None, ev.output_slot(name), lo, hi))
-            else:
-                raise InputError(f"validity check on {name!r}: not a state or ODE output; choose from "
-                                 f"{sorted(set(rows) | set(ev.output_meta))}", key=f"validity.{name}")
-        if not checks:
-            return None
-
-        def domain(x):
-            bad = None
-            for row, slot, lo, hi in checks:
-                v = x[row] if slot is None else slot[0][slot[1]]
-                for b in ((v < lo) if lo is not None else None, (v > hi) if hi is not None else None):
-                    if b is not None:
-                        bad = b if bad is None else bad | b
-            return bad
-        return domain
+        return domain_test(self.spec, self.domain_checks, ev)
 
     def param_values(self, overrides: dict | None = None) -> dict:
         vals = {p.name: p.val for p in self.spec.params}
@@ -219,7 +189,7 @@ class PhaseNumerics:
         xf, xp, up, q, fr = self._propagate_samples(x0, U, dt, pvals, samples=peaks, t0=t0)
         res = (xf, xp, up)
         if peaks:
-            res += (np.empty((0, self.npath - 1, x0.shape[1])) if q is None else self._lane_peaks(q),)
+            res += (np.empty((0, self.npath - 1, x0.shape[1])) if q is None else self.lane_peaks.lane_peaks(q),)
         return res + (fr,) if flown else res
 
     def _propagate_samples(self, x0, U, dt, pvals, samples=True, t0=0.0):
@@ -240,53 +210,6 @@ class PhaseNumerics:
         if L is None:
             L = self._layouts[transcription.name] = transcription.lane_layout(self)
         return L
-
-    def _raw_sizes(self):
-        """Per peak, the knots K of its interpolant: its lane block holds V (K) and S (K)."""
-        return [self.dense.knots(pk.on_steps) for pk in self.peaks]
-
-    def _raw_blocks(self, Y, layout, extra=()):
-        """Per peak: (V, S) views of lane outputs Y (L, ny_raw, *extra) as (L, [rep,] K, *extra), rep
-        the layout's segments per lane (no axis for one)."""
-        off = layout.raw_base
-        rep = layout.rep
-        L = Y.shape[0]
-        out = []
-        for K in self._raw_sizes():
-            n = 2 * K * rep
-            blk = Y[:, off:off + n].reshape((L,) + ((rep,) if rep > 1 else ()) + (2, K) + tuple(extra))
-            ax = -2 - len(extra)  # the (V, S) axis
-            out.append((np.take(blk, 0, axis=ax), np.take(blk, 1, axis=ax)))
-            off += n
-        return out
-
-    def reduce_lanes(self, Y, layout):
-        """Lane outputs with the peaks' raw knot data (L, ny_raw) -> with the interval peaks (L, ny)."""
-        if not self.npeak:
-            return Y
-        parts = [Y[:, :layout.raw_base]]
-        for pk, (V, S) in zip(self.peaks, self._raw_blocks(Y, layout)):
-            parts.append(peak(V, S, self.dense.windows(pk.on_steps), pk.kind)[0].reshape(Y.shape[0], -1))
-        return np.concatenate(parts, axis=1)
-
-    def reduce_jacobian(self, Y, J, layout):
-        """Y (L, ny_raw), J = dY/dz (L, ny_raw, nz) -> d(reduce_lanes(Y))/dz (L, ny, nz)."""
-        if not self.npeak:
-            return J
-        L, nz = Y.shape[0], J.shape[-1]
-        parts = [J[:, :layout.raw_base]]
-        for pk, (V, S), (dV, dS) in zip(self.peaks, self._raw_blocks(Y, layout),
-                                        self._raw_blocks(J, layout, (nz,))):
-            d = peak_jacobian(V, S, dV, dS, self.dense.windows(pk.on_steps), pk.kind)
-            parts.append(d.reshape(L, -1, nz))
-        return np.concatenate(parts, axis=1)
-
-    def _lane_peaks(self, q):
-        """Raw knot data q (list per peak of (2, K, B)) -> peaks (npeak, P - 1, B)."""
-        out = np.empty((self.npeak, self.npath - 1, q[0].shape[-1] if q else 0))
-        for k, (pk, a) in enumerate(zip(self.peaks, q)):
-            out[k] = peak(a[0].T, a[1].T, self.dense.windows(pk.on_steps), pk.kind)[0].T
-        return out
 
     def _advance(self, ev, rhs, x0, dt, controls, pvals=None, t0=0.0):
         """One segment for every lane; the parameters are already in the ODE evaluator ev.
@@ -388,7 +311,7 @@ class PhaseNumerics:
             PK = np.empty((self.nseg, self.npeak, self.npath - 1, xinit.shape[1]))
             if Q is not None:
                 for i in range(self.nseg):
-                    PK[i] = self._lane_peaks([q[i] for q in Q])
+                    PK[i] = self.lane_peaks.lane_peaks([q[i] for q in Q])
             res += (PK,)
         return res + (FR,) if flown else res
 
@@ -404,7 +327,7 @@ class PhaseNumerics:
         XP = np.empty((self.nseg, self.nx, self.npath, nb))
         UP = np.empty((self.nseg, self.nu, self.npath, nb))
         FR = np.empty((self.nseg, nb))
-        Q = [np.empty((self.nseg, 2, K, nb)) for K in self._raw_sizes()] if samples else None
+        Q = [np.empty((self.nseg, 2, K, nb)) for K in self.lane_peaks.raw_sizes()] if samples else None
         ctl = None
         if self.nu:
             with np.errstate(all="ignore"):

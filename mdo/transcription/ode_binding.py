@@ -94,6 +94,13 @@ def bind_phase(spec, cache) -> list:
         p.val = np.broadcast_to(np.asarray(p.val, dtype=float), p.shape).copy()
         if p.units is None:
             p.units = ins[p.name]["units"]
+        # the physical range the ODE class declares for the input (its `input_domain`, in the input's
+        # units, as the study validation reads it): an area, a thrust or an Isp below zero is no vehicle
+        p.domain = _domain(spec.ode_class, p.name, ins[p.name]["units"], p.units)
+        if impossible(p, p.val):
+            raise InputError(f"parameter {p.name!r} = {p.val.tolist()} {p.units or ''} is outside "
+                             f"{spec.ode_class.__name__}'s physical domain {_domain_text(p)}",
+                             key=f"parameters.{p.name}")
     # a time-dependent ODE: 'time' (the phase's initial time plus the time since its start) and
     # 'time_phase' (the time since the phase's start), as dymos names them, fed where declared
     time_inputs = []
@@ -143,6 +150,42 @@ def _convert_given_units(spec, outs):
         pc.node_size = k
         if pc.indices is not None and (max(pc.indices) >= k or (pc.enforce == "intervals" and k > 1)):
             raise InputError(f"path constraint {pc.name!r}: indices {pc.indices} "
-                             + (f"with enforce='intervals' (one value per node only)" if k > 1 else
+                             + ("with enforce='intervals' (one value per node only)" if k > 1 else
                                 f"out of range: it has {k} value{'s' if k > 1 else ''} per node"),
                              key=f"path_constraints.{pc.name}.indices")
+
+
+def _domain(ode_class, name, ode_units, units):
+    """(lower, upper) of an ODE input in `units`, from the class's input_domain (in the input's own
+    units, ode_units); None if it declares none."""
+    lo, hi = (dict(getattr(ode_class, "input_domain", {}) or {})).get(name, (None, None))
+    if lo is None and hi is None:
+        return None
+    fac, off = (1.0, 0.0)
+    if units is not None and ode_units is not None and units != ode_units:
+        fac, off = unit_conversion(ode_units, units)
+
+    def conv(v):
+        return None if v is None else (v + off) * fac
+    return conv(lo), conv(hi)
+
+
+def impossible(p, value) -> np.ndarray | bool:
+    """Whether parameter p's value lies outside its ODE's physical domain (per candidate for a batch
+    (n, ...) of values, else one bool)."""
+    if getattr(p, "domain", None) is None:
+        return False
+    lo, hi = p.domain
+    v = np.asarray(value, dtype=float)
+    v = v.reshape(v.shape[0], -1) if v.ndim > 1 else v.reshape(1, -1)
+    out = np.zeros(v.shape[0], dtype=bool)
+    if lo is not None:
+        out |= np.any(v < lo, axis=1)
+    if hi is not None:
+        out |= np.any(v > hi, axis=1)
+    return out if np.ndim(value) > 1 else bool(out[0])
+
+
+def _domain_text(p):
+    lo, hi = p.domain
+    return f"[{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}] {p.units or ''}".rstrip()

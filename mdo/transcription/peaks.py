@@ -180,3 +180,60 @@ def peak_jacobian(V, S, dV, dS, windows, kind):
     h00, h10, h01, h11 = (h[..., None] for h in hermite_basis(s))
     take = lambda d, idx: np.take_along_axis(d, idx[..., None], axis=-2)  # noqa: E731
     return (h00 * take(dV, j) + h10 * take(dS, j) + h01 * take(dV, j + 1) + h11 * take(dS, j + 1))
+
+
+class LanePeaks:
+    """The interval peaks of a phase's propagation lanes: from the raw knot data (values and slopes
+    at each knot, written by the propagation) to the peaks the constraints read, and their
+    derivatives from the raw data's. One per phase (PhaseNumerics.lane_peaks)."""
+
+    def __init__(self, peaks, dense, npath):
+        self.peaks, self.dense, self.npath = peaks, dense, npath
+        self.npeak = len(peaks)
+
+    def raw_sizes(self):
+        """Per peak, the knots K of its interpolant: its lane block holds V (K) and S (K)."""
+        return [self.dense.knots(pk.on_steps) for pk in self.peaks]
+
+    def _raw_blocks(self, Y, layout, extra=()):
+        """Per peak: (V, S) views of lane outputs Y (L, ny_raw, *extra) as (L, [rep,] K, *extra), rep
+        the layout's segments per lane (no axis for one)."""
+        off = layout.raw_base
+        rep = layout.rep
+        L = Y.shape[0]
+        out = []
+        for K in self.raw_sizes():
+            n = 2 * K * rep
+            blk = Y[:, off:off + n].reshape((L,) + ((rep,) if rep > 1 else ()) + (2, K) + tuple(extra))
+            ax = -2 - len(extra)  # the (V, S) axis
+            out.append((np.take(blk, 0, axis=ax), np.take(blk, 1, axis=ax)))
+            off += n
+        return out
+
+    def reduce_lanes(self, Y, layout):
+        """Lane outputs with the peaks' raw knot data (L, ny_raw) -> with the interval peaks (L, ny)."""
+        if not self.npeak:
+            return Y
+        parts = [Y[:, :layout.raw_base]]
+        for pk, (V, S) in zip(self.peaks, self._raw_blocks(Y, layout)):
+            parts.append(peak(V, S, self.dense.windows(pk.on_steps), pk.kind)[0].reshape(Y.shape[0], -1))
+        return np.concatenate(parts, axis=1)
+
+    def reduce_jacobian(self, Y, J, layout):
+        """Y (L, ny_raw), J = dY/dz (L, ny_raw, nz) -> d(reduce_lanes(Y))/dz (L, ny, nz)."""
+        if not self.npeak:
+            return J
+        L, nz = Y.shape[0], J.shape[-1]
+        parts = [J[:, :layout.raw_base]]
+        for pk, (V, S), (dV, dS) in zip(self.peaks, self._raw_blocks(Y, layout),
+                                        self._raw_blocks(J, layout, (nz,))):
+            d = peak_jacobian(V, S, dV, dS, self.dense.windows(pk.on_steps), pk.kind)
+            parts.append(d.reshape(L, -1, nz))
+        return np.concatenate(parts, axis=1)
+
+    def lane_peaks(self, q):
+        """Raw knot data q (list per peak of (2, K, B)) -> peaks (npeak, P - 1, B)."""
+        out = np.empty((self.npeak, self.npath - 1, q[0].shape[-1] if q else 0))
+        for k, (pk, a) in enumerate(zip(self.peaks, q)):
+            out[k] = peak(a[0].T, a[1].T, self.dense.windows(pk.on_steps), pk.kind)[0].T
+        return out

@@ -15,8 +15,8 @@ from mdo.errors import InputError
 from mdo.transcription.components import ContinuityComp, PropagationComp
 from mdo.transcription.numerics import PhaseNumerics
 from mdo.transcription.spec import (BoundaryConstraint, ControlSpec, ParamSpec, PathConstraint,
-                                    PhaseSpec, StateSpec, TimeOptions)
-from mdo.transcription.timing import PhaseTimeComp
+                                    PhaseSpec, StateSpec)
+from mdo.transcription.timing import PhaseTimeComp, time_options
 from mdo.transcription.transcriptions import MultipleShooting, as_transcription
 
 _GRID_DEFAULTS = dict(num_segments=4, num_control_nodes=3, steps_per_segment=10, method="bs3")
@@ -35,13 +35,6 @@ def _grid(transcription, **given):
     if grid["num_path_points"] is None:
         grid["num_path_points"] = grid["steps_per_segment"] + 1
     return grid
-
-#: dymos set_time_options options this transcription has no counterpart for
-_DYMOS_TIME_UNSUPPORTED = ("name", "targets", "time_phase_targets", "t_initial_targets", "t_duration_targets",
-                           "t_final_targets", "input_initial", "input_duration", "initial_scaler",
-                           "initial_adder", "duration_scaler", "duration_adder", "initial_ref0",
-                           "duration_ref0", "opt_initial", "opt_duration")
-
 
 class Phase(om.Group):
     """fd_step: the propagation's central-difference step as a fraction of each variable's ref
@@ -175,40 +168,8 @@ class Phase(om.Group):
         (with initial_val) or initial_bounds constrain. units: of every time value given here.
         Unlike dymos, the initial time is fixed unless fix_initial=False is given.
         """
-        for k in unsupported:
-            raise InputError(f"set_time_options: option {k!r} is not supported here"
-                             + (" (a dymos option with no counterpart in this transcription)"
-                                if k in _DYMOS_TIME_UNSUPPORTED else "")
-                             + "; options are fix_initial, initial_val, initial_bounds, initial_ref, "
-                             "fix_duration, duration_val, duration_bounds, duration_ref, units",
-                             key=f"time_options.{k}")
-        fac = 1.0
-        if units != "s":
-            from openmdao.utils.units import unit_conversion
-            try:
-                fac, off = unit_conversion(units, "s")
-            except (KeyError, ValueError, TypeError) as exc:
-                raise InputError(f"set_time_options: units {units!r} is not a unit of time ({exc})",
-                                 key="time_options.units") from None
-            if off:
-                raise InputError(f"set_time_options: units {units!r} is not a unit of time",
-                                 key="time_options.units")
-
-        def sec(v):
-            return None if v is None else float(v) * fac
-
-        def pair(v):
-            if v is None:
-                return None
-            try:
-                return tuple(sec(b) for b in v)
-            except TypeError:
-                return v  # TimeOptions names the bad value
-
-        opts = TimeOptions(fix_initial=fix_initial, initial_val=sec(initial_val), initial_bounds=pair(initial_bounds),
-                           initial_ref=sec(initial_ref) if initial_ref is not None else 1.0,
-                           fix_duration=bool(fix_duration), duration_val=sec(duration_val),
-                           duration_bounds=pair(duration_bounds), duration_ref=sec(duration_ref))
+        opts = time_options(fix_initial, initial_val, initial_bounds, initial_ref, fix_duration, duration_val,
+                            duration_bounds, duration_ref, units, unsupported)
         if opts.initial_val is not None:
             self.spec.initial_time = opts.initial_val
         self.spec.time_options = opts

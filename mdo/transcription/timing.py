@@ -11,6 +11,9 @@ from __future__ import annotations
 import numpy as np
 import openmdao.api as om
 
+from mdo.errors import InputError
+from mdo.transcription.spec import TimeOptions
+
 
 class PhaseTimeComp(om.ExplicitComponent):
     """duration = sum(t_duration); t_final = t_initial + duration (s)."""
@@ -54,3 +57,50 @@ def fed_initial_times(traj, guess) -> dict:
         if getattr(ph, "feeds_time", False):
             out[pn] = t0
     return out
+
+
+#: dymos set_time_options options this transcription has no counterpart for
+_DYMOS_TIME_UNSUPPORTED = ("name", "targets", "time_phase_targets", "t_initial_targets", "t_duration_targets",
+                           "t_final_targets", "input_initial", "input_duration", "initial_scaler",
+                           "initial_adder", "duration_scaler", "duration_adder", "initial_ref0",
+                           "duration_ref0", "opt_initial", "opt_duration")
+
+
+def time_options(fix_initial, initial_val, initial_bounds, initial_ref, fix_duration, duration_val, duration_bounds,
+                 duration_ref, units, unsupported) -> TimeOptions:
+    """Phase.set_time_options' arguments (dymos's names, times in `units`) as TimeOptions in s; a dymos
+    option with no counterpart here is an error that says so."""
+    for k in unsupported:
+        raise InputError(f"set_time_options: option {k!r} is not supported here"
+                         + (" (a dymos option with no counterpart in this transcription)"
+                            if k in _DYMOS_TIME_UNSUPPORTED else "")
+                         + "; options are fix_initial, initial_val, initial_bounds, initial_ref, "
+                         "fix_duration, duration_val, duration_bounds, duration_ref, units",
+                         key=f"time_options.{k}")
+    fac = 1.0
+    if units != "s":
+        from openmdao.utils.units import unit_conversion
+        try:
+            fac, off = unit_conversion(units, "s")
+        except (KeyError, ValueError, TypeError) as exc:
+            raise InputError(f"set_time_options: units {units!r} is not a unit of time ({exc})",
+                             key="time_options.units") from None
+        if off:
+            raise InputError(f"set_time_options: units {units!r} is not a unit of time",
+                             key="time_options.units")
+
+    def sec(v):
+        return None if v is None else float(v) * fac
+
+    def pair(v):
+        if v is None:
+            return None
+        try:
+            return tuple(sec(b) for b in v)
+        except TypeError:
+            return v  # TimeOptions names the bad value
+
+    return TimeOptions(fix_initial=fix_initial, initial_val=sec(initial_val), initial_bounds=pair(initial_bounds),
+                       initial_ref=sec(initial_ref) if initial_ref is not None else 1.0,
+                       fix_duration=bool(fix_duration), duration_val=sec(duration_val),
+                       duration_bounds=pair(duration_bounds), duration_ref=sec(duration_ref))

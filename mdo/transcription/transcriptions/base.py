@@ -26,6 +26,8 @@ class Transcription:
     #: whether Trajectory(bounds_as_constraints=True) turns this transcription's bounds into linear
     #: constraints
     bounds_as_constraints: bool = False
+    #: whether a study solves this transcription with its gradient driver (build_problem(driver=True))
+    gradient_nlp: bool = False
 
     def __init__(self, **grid):
         for k in grid:

@@ -33,6 +33,7 @@ class MultipleShooting(Transcription):
 
     name = "multiple"
     bounds_as_constraints = True
+    gradient_nlp = True
 
     # ------------------------------------------------------------------ lanes
     def lane_layout(self, N):
@@ -48,7 +49,7 @@ class MultipleShooting(Transcription):
               ("flown", [(None, 1, True)]),
               ("peaks", [(pk.output, P - 1, True) for pk in N.peaks])]
         first = [f"{kind}:{s.name}" for s in spec.states for kind in ("x_final", "path:states")]
-        return LaneLayout(zb, yb, first, 1, N.nseg, N._raw_sizes())
+        return LaneLayout(zb, yb, first, 1, N.nseg, N.lane_peaks.raw_sizes())
 
     def segment_inputs(self, N, X0, U, DT):
         """X0 (nseg, nx), U (nseg, nu, nc), DT (nseg,) -> z (nseg, nz)."""

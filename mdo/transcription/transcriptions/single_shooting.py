@@ -36,7 +36,7 @@ class SingleShooting(Transcription):
               ("flown", [(None, n, True)]),
               ("peaks", [(pk.output, n * (P - 1), True) for pk in N.peaks])]
         first = [f"{kind}:{s.name}" for s in spec.states for kind in ("states", "x_final", "path:states")]
-        return LaneLayout(zb, yb, first, n, n, N._raw_sizes())
+        return LaneLayout(zb, yb, first, n, n, N.lane_peaks.raw_sizes())
 
     def evaluate(self, N, Z, pvals, starts=None, raw=False):
         """Z (B, nz) = [xinit, U (u, seg, node), DT] -> Y (B, ny) = [X0, XF, XP, UP, FR, PK] (var, seg, ...;
