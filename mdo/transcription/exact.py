@@ -76,8 +76,9 @@ class SegmentTangents:
 
     # ------------------------------------------------------------ the Jacobian
     def jacobian(self, z, pvals, param_derivs=(), t0=None):
-        """As PhaseNumerics.ms_jacobian (t0 and the T0_KEY entry of a time-dependent ODE included)."""
-        N = self.N
+        """As MultipleShooting.fd_jacobian (t0 and the T0_KEY entry of a time-dependent ODE included)."""
+        N, L = self.N, self.L
+        zg, yg = L.zgroup, L.ygroup
         nseg, nz = z.shape
         nx, nu, nc = N.nx, N.nu, N.nc
         param_derivs = tuple(param_derivs)
@@ -92,11 +93,11 @@ class SegmentTangents:
             e_t0 = np.zeros(nd)
             e_t0[-1] = 1.0
         Y0 = self.tr.evaluate(N, z, pvals, t0, raw=True)
-        x0 = np.ascontiguousarray(z[:, :nx].T)
-        U = z[:, nx:nx + nu * nc].reshape(nseg, nu, nc)
-        dt = z[:, -1].copy()
+        x0 = np.ascontiguousarray(z[:, zg["states"]].T)
+        U = z[:, zg["controls"]].reshape(nseg, nu, nc)
+        dt = z[:, zg["durations"]][:, 0].copy()
         steps = N.plan.steps
-        frac = Y0[:, nx + (nx + nu) * N.npath]
+        frac = Y0[:, L.flown[0]]
         with np.errstate(invalid="ignore"):
             flown = np.where(np.isfinite(frac), np.rint(frac * steps), steps).astype(int)
 
@@ -106,20 +107,17 @@ class SegmentTangents:
         N.set_params(ev, pvals, nseg)
         states, controls = N.spec.states, N.spec.control_names
 
-        # where each state and control row goes in the components' input dicts (FastODE.set_input's
-        # targets), written directly: a compiled kernel reads the rows and leaves the dicts alone
-        feeds = [(i, ev._targets[s.name]) for i, s in enumerate(states) if s.in_ode]
-        cfeeds = [(j, ev._targets[c]) for j, c in enumerate(controls)]
+        # the ODE's own partials read the components' inputs, which a compiled kernel leaves alone
+        feeds = [(i, s.name) for i, s in enumerate(states) if s.in_ode]
+        cfeeds = list(enumerate(controls))
 
         rfac = N.rate_factors()
 
         def fj(X, u, t):
             k = rhs(X, u, t, kbuf)  # sets the time inputs too
             for rows, src in ((feeds, X), (cfeeds, u)):
-                for i, targets in rows:
-                    v = src[i]
-                    for d, key, fac, off in targets:
-                        d[key] = v if (fac == 1.0 and off == 0.0) else (v + off) * fac
+                for i, name in rows:
+                    ev.set_input(name, src[i])
             F = jac.evaluate(computed=True)
             if rfac is not None:
                 F = F * rfac[:, :, None]  # rows: the rates in the states' units
@@ -136,12 +134,13 @@ class SegmentTangents:
             uall = np.concatenate(ctl, axis=0)
             for j, c in enumerate(N.spec.controls):
                 T = node_tangents(N.both_interp, U[:, j], c.lower, c.upper)  # (B, npts, nc)
-                duall[:, :, j, nx + j * nc:nx + (j + 1) * nc] = T.transpose(1, 0, 2)
+                c0 = zg["controls"].start + j * nc
+                duall[:, :, j, c0:c0 + nc] = T.transpose(1, 0, 2)
         ust, dust = uall[:ntau], duall[:ntau]
         P = N.npath
         dupath = duall[ntau:ntau + P]
         ddt = np.zeros(nd)
-        ddt[nz - 1] = 1.0
+        ddt[zg["durations"].start] = 1.0
         S0 = np.zeros((nseg, nx, nd))
         S0[:, np.arange(nx), np.arange(nx)] = 1.0
         want_rates = N.npeak > 0
@@ -151,12 +150,11 @@ class SegmentTangents:
         _, S, rec, S_rec = res[:4]
         ny_raw = Y0.shape[1]
         J = np.zeros((nseg, ny_raw, nd))
-        J[:, :nx] = S
+        J[:, yg["xf"]] = S
         Sp = S_rec if N.dense is None else S_rec[N.path_steps]
-        J[:, nx:nx + nx * P] = Sp.transpose(1, 2, 0, 3).reshape(nseg, nx * P, nd)
-        off = nx + nx * P
-        J[:, off:off + nu * P] = dupath.transpose(1, 2, 0, 3).reshape(nseg, nu * P, nd)
-        off += nu * P + 1  # the fraction flown: piecewise constant
+        J[:, yg["xpath"]] = Sp.transpose(1, 2, 0, 3).reshape(nseg, nx * P, nd)
+        J[:, yg["upath"]] = dupath.transpose(1, 2, 0, 3).reshape(nseg, nu * P, nd)
+        off = L.raw_base  # after the fraction flown: piecewise constant, zero derivatives
         if want_rates:
             R, dR = res[4], res[5]
             h = dt / steps
