@@ -129,17 +129,25 @@ def _add_depletion_inputs(comp, nn):
                    tags=["dymos.static_target"])
 
 
-class Rocket(NodeComponent):
-    """Rocket thrust and propellant flow, eq. (7) of the paper with the back-pressure loss."""
+class _Depleting(NodeComponent):
+    """A propulsion component whose thrust and flow go smoothly to zero at the dry mass (the depletion
+    options and width, shared)."""
 
     def initialize(self):
         super().initialize()
         declare_depletion_options(self.options)
 
     def setup(self):
-        nn = self.options["num_nodes"]
         self._width = depletion_width(self.options)
         self._width_arr = np.array(self._width)
+
+
+class Rocket(_Depleting):
+    """Rocket thrust and propellant flow, eq. (7) of the paper with the back-pressure loss."""
+
+    def setup(self):
+        super().setup()
+        nn = self.options["num_nodes"]
         self.add_input("throttle", val=np.ones(nn), units=None, desc="throttle setting tau")
         self.add_input("p", val=np.zeros(nn), units="Pa", desc="ambient pressure")
         static = ["dymos.static_target"]
@@ -203,18 +211,13 @@ class Rocket(NodeComponent):
         partials["mdot", "m_dry"] = -dfdm * tau * flow
 
 
-class PropellantDepletion(NodeComponent):
+class PropellantDepletion(_Depleting):
     """The depletion factor of the module docstring applied to an engine's available thrust and
     propellant flow (the air-breathing FMU's): thrust = f(m) thrust_available, mdot = f(m) mdot_available."""
 
-    def initialize(self):
-        super().initialize()
-        declare_depletion_options(self.options)
-
     def setup(self):
+        super().setup()
         nn = self.options["num_nodes"]
-        self._width = depletion_width(self.options)
-        self._width_arr = np.array(self._width)
         self.add_input("thrust_available", val=np.zeros(nn), units="N", desc="engine thrust with propellant left")
         self.add_input("mdot_available", val=np.zeros(nn), units="kg/s", desc="engine propellant flow, ditto")
         _add_depletion_inputs(self, nn)
