@@ -77,3 +77,22 @@ def test_the_spaceplane_rejects_a_negative_reference_area_thrust_or_isp():
         ph.add_parameter(name, -1.0)
         with pytest.raises(InputError, match=f"parameter '{name}' = \\[-1.0\\]"):
             ph.numerics
+
+
+def test_a_static_target_tag_that_the_inputs_shape_contradicts_is_named():
+    """dymos's static_target: one value for every node. An ODE that tags an input so but sizes it by
+    num_nodes is inconsistent; a parameter on it is refused with both facts."""
+    class Contradicting(BrachistochroneODE):
+        def setup(self):
+            super().setup()
+            self.add_subsystem("extra", om.ExecComp("z = 2.0 * k", z={"shape": (self.options["num_nodes"],)},
+                                                    k={"shape": (self.options["num_nodes"],),
+                                                       "tags": ["dymos.static_target"]}), promotes=["k"])
+
+    ph = Phase(Contradicting, num_segments=1, steps_per_segment=2, num_path_points=3)
+    for s in ("x", "y", "v"):
+        ph.add_state(s)
+    ph.add_parameter("k", 1.0)
+    with pytest.raises(InputError, match=r"parameter 'k': Contradicting tags its input 'dymos.static_target' "
+                                         r"but gives it one value per node"):
+        ph.numerics

@@ -9,6 +9,9 @@ from openmdao.utils.units import simplify_unit, unit_conversion
 
 from mdo.errors import InputError
 
+#: dymos's tag of an ODE input that takes one value for every node
+STATIC_TAG = "dymos.static_target"
+
 #: ODE inputs that receive the time (dymos's names)
 TIME_INPUTS = ("time", "time_phase")
 
@@ -89,7 +92,13 @@ def bind_phase(spec, cache) -> list:
             raise InputError(f"parameter {p.name!r} is not an input of {spec.ode_class.__name__}; "
                              f"its inputs are {sorted(ins)}", key=f"parameters.{p.name}")
         sh2, sh3 = ins[p.name]["shape"], ev3.input_meta[p.name]["shape"]
+        # one value per node (the shape follows num_nodes) or one value in all; dymos's static_target tag
+        # says the latter, and a tag the shapes contradict is the ODE's error, named here
         p.dynamic = sh2[0] == 2 and sh3[0] == 3
+        if p.dynamic and STATIC_TAG in ins[p.name].get("tags", ()):
+            raise InputError(f"parameter {p.name!r}: {spec.ode_class.__name__} tags its input {STATIC_TAG!r} "
+                             f"but gives it one value per node (shape {sh2} at 2 nodes, {sh3} at 3)",
+                             key=f"parameters.{p.name}")
         p.shape = (1,) if p.dynamic else tuple(sh2)
         p.val = np.broadcast_to(np.asarray(p.val, dtype=float), p.shape).copy()
         if p.units is None:
