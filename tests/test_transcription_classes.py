@@ -93,3 +93,32 @@ def test_comparing_a_transcription_with_its_old_string_name_warns_and_still_answ
         warnings.simplefilter("ignore", DeprecationWarning)
         assert traj.transcription != "multiple"
     assert traj.transcription.name == "single" and traj.transcription == SingleShooting()
+
+
+def test_the_resolved_phase_is_a_copy_and_the_users_spec_stays_as_given():
+    """Units given in ft and deg are converted in the resolved spec (what the components use), not in the
+    user's: set-up twice converts once, and the user's spec still says what was given."""
+    traj = Trajectory()
+    ph = Phase(BrachistochroneODE, num_segments=2, steps_per_segment=4, method="rk4", num_path_points=3)
+    ph.add_state("x", fix_initial=True, ref=10)
+    ph.add_state("y", fix_initial=True, ref=10)
+    ph.add_state("v", fix_initial=True, ref=10, lower=0.0, upper=30.0, units="ft/s")
+    ph.add_control("theta", lower=1.0, upper=170.0, units="deg")
+    ph.add_parameter("g", 9.80665, units="m/s**2")
+    traj.add_phase("p0", ph)
+    traj.set_objective(time_weight=1.0)
+    for _ in range(2):
+        p = om.Problem(model=traj, reports=False)
+        p.setup()
+        v = next(s for s in ph.spec.states if s.name == "v")
+        th = ph.spec.controls[0]
+        assert (v.units, v.upper, v.given_units) == ("m/s", pytest.approx(30.0 * 0.3048), None)
+        assert th.upper == pytest.approx(np.radians(170.0))
+        assert v.rate_source == "vdot"  # the ODE's tag, found when resolving
+    given = next(s for s in ph.user_spec.states if s.name == "v")
+    assert (given.units, given.upper, given.given_units, given.rate_source) == (None, 30.0, "ft/s", None)
+    assert ph.user_spec.controls[0].upper == 170.0 and ph.user_spec.controls[0].given_units == "deg"
+    # a later add_* starts from the user's spec again
+    ph.add_path_constraint("check", upper=100.0)
+    assert ph.spec is ph.user_spec
+    assert next(s for s in ph.numerics.spec.states if s.name == "v").upper == pytest.approx(30.0 * 0.3048)

@@ -249,7 +249,7 @@ class VehicleTrajectory(Trajectory):
                                 alias=f"bounds:initial_state:{im.state}")
         else:
             self.add_design_var(name, lower=im.lower, upper=im.upper, ref=im.ref)
-        st = next(s for s in self.phases[im.phase].spec.states if s.name == im.state)
+        st = next(s for s in self.phases[im.phase].numerics.spec.states if s.name == im.state)  # the resolved spec
         self.phase_transcription(im.phase).prepare_fed_initial_state(st)
 
     def _connect_initial_mass(self, im):

@@ -33,7 +33,8 @@ T0_KEY = "@t0"
 
 class PhaseNumerics:
     def __init__(self, spec: PhaseSpec, cache: FastODECache | None = None):
-        self.spec = spec
+        #: the spec resolved against the ODE (ode_binding): a copy, the one given stays as it is
+        self.spec = spec = spec.copy()
         self.cache = cache or FastODECache(spec.ode_class, spec.ode_options)
         steps = spec.steps_per_segment
         npp = spec.num_path_points

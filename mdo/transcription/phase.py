@@ -65,7 +65,8 @@ class Phase(om.Group):
         if int(grid["num_control_nodes"]) != grid["num_control_nodes"] or grid["num_control_nodes"] < 2:
             raise InputError(f"num_control_nodes must be an integer >= 2, got {grid['num_control_nodes']!r}",
                              key="num_control_nodes")
-        self.spec = PhaseSpec(ode_class=ode_class, ode_options=dict(ode_options or {}), **grid,
+        #: the phase as the user gives it (the add_* calls); `spec` is it resolved, once the numerics are built
+        self.user_spec = PhaseSpec(ode_class=ode_class, ode_options=dict(ode_options or {}), **grid,
                               control_interp=control_interp, fd_step=fd_step,
                               dense_samples_per_step=dense_samples_per_step, initial_time=float(initial_time))
         self.transcription = self.own_transcription or MultipleShooting()  # the Trajectory's, at its setup
@@ -110,7 +111,7 @@ class Phase(om.Group):
             ref, defect_ref = vals.get("ref", ref), vals.get("defect_ref", defect_ref)
             fix_initial, fix_final = vals.get("fix_initial", fix_initial), vals.get("fix_final", fix_final)
             final_value = vals.get("final_value", final_value)
-        if name in self.spec.state_names:
+        if name in self.user_spec.state_names:
             raise InputError(f"state {name!r} added twice", key=f"states.{name}")
         if fix_final and final_value is None:
             raise InputError(f"state {name!r}: fix_final needs final_value", key=f"states.{name}")
@@ -118,16 +119,16 @@ class Phase(om.Group):
             warnings.warn(f"add_state({name!r}, fix_final=True, final_value=...) is deprecated (in dymos "
                           f"fix_final means a fixed design variable); call add_boundary_constraint({name!r}, "
                           f"loc='final', equals=...)", DeprecationWarning, stacklevel=2)
-        self.spec.states.append(StateSpec(name, rate_source, lower, upper, ref, defect_ref, fix_initial,
+        self.user_spec.states.append(StateSpec(name, rate_source, lower, upper, ref, defect_ref, fix_initial,
                                           fix_final, final_value, given_units=units))
         self._numerics = None
 
     def add_control(self, name, lower=None, upper=None, ref=1.0, opt=True, val=0.0, continuity=True, units=None):
         """A control on the segments' Chebyshev nodes. units: of lower, upper, ref and val as given here
         (converted to the ODE input's units, in which the control is)."""
-        if name in self.spec.control_names:
+        if name in self.user_spec.control_names:
             raise InputError(f"control {name!r} added twice", key=f"controls.{name}")
-        self.spec.controls.append(ControlSpec(name, lower, upper, ref, opt, val, continuity, given_units=units))
+        self.user_spec.controls.append(ControlSpec(name, lower, upper, ref, opt, val, continuity, given_units=units))
         self._numerics = None
 
     def set_segment_duration_bounds(self, lower=None, upper=None, ref=1.0):
@@ -141,7 +142,9 @@ class Phase(om.Group):
                              key="duration.upper")
         if lower is not None and upper is not None and lower > upper:
             raise InputError(f"segment duration bounds inconsistent: {lower} > {upper}", key="duration")
-        self.spec.duration_lower, self.spec.duration_upper, self.spec.duration_ref = lower, upper, ref
+        u = self.user_spec
+        u.duration_lower, u.duration_upper, u.duration_ref = lower, upper, ref
+        self._numerics = None
 
     def set_duration_bounds(self, lower=None, upper=None, ref=1.0):
         """Deprecated: set_segment_duration_bounds (it bounds each segment, not the phase)."""
@@ -171,15 +174,16 @@ class Phase(om.Group):
         opts = time_options(fix_initial, initial_val, initial_bounds, initial_ref, fix_duration, duration_val,
                             duration_bounds, duration_ref, units, unsupported)
         if opts.initial_val is not None:
-            self.spec.initial_time = opts.initial_val
-        self.spec.time_options = opts
+            self.user_spec.initial_time = opts.initial_val
+        self.user_spec.time_options = opts
+        self._numerics = None
 
     def add_parameter(self, name, val=0.0, units=None, opt=False, lower=None, upper=None, ref=1.0,
                       derivs=None):
         p = ParamSpec(name, np.atleast_1d(np.asarray(val, dtype=float)), units)
         p.opt, p.lower, p.upper, p.ref = opt, lower, upper, ref
         p.derivs = opt if derivs is None else derivs
-        self.spec.params.append(p)
+        self.user_spec.params.append(p)
         self._numerics = None
 
     def add_path_constraint(self, name, lower=None, upper=None, equals=None, ref=1.0, enforce="points",
@@ -194,14 +198,14 @@ class Phase(om.Group):
         bounds and ref as given (converted to the variable's). indices: for an ODE output with
         several values per node (shape (num_nodes, k)), which of the k to constrain, as in dymos.
         """
-        self.spec.path_constraints.append(PathConstraint(name, lower, upper, ref, enforce, equals=equals,
+        self.user_spec.path_constraints.append(PathConstraint(name, lower, upper, ref, enforce, equals=equals,
                                                          indices=indices, given_units=units))
         self._numerics = None
 
     def add_boundary_constraint(self, name, loc="final", lower=None, upper=None, equals=None, ref=1.0, units=None):
         """lower <= name <= upper (or name = equals) at the phase's initial or final point (loc). units:
         of the bounds and ref as given (converted to the variable's)."""
-        self.spec.boundary_constraints.append(BoundaryConstraint(name, loc, lower, upper, equals, ref,
+        self.user_spec.boundary_constraints.append(BoundaryConstraint(name, loc, lower, upper, equals, ref,
                                                                  given_units=units))
         self._numerics = None
 
@@ -230,9 +234,16 @@ class Phase(om.Group):
         self.validity.append((name, lower, upper))
 
     @property
+    def spec(self) -> PhaseSpec:
+        """The phase's spec: resolved against its ODE (units, rate sources, converted bounds) once the
+        numerics are built (at the Trajectory's setup, or by `numerics`), until the next add_* call;
+        before, the user's spec as given."""
+        return self.user_spec if self._numerics is None else self._numerics.spec
+
+    @property
     def numerics(self) -> PhaseNumerics:
         if self._numerics is None:
-            self._numerics = PhaseNumerics(self.spec)
+            self._numerics = PhaseNumerics(self.user_spec)
             self._numerics.domain_checks = self.validity  # shared: later checks apply too
         return self._numerics
 

@@ -5,6 +5,8 @@ OpenMDAO components and the single-shooting evaluator all read the same spec.
 """
 from __future__ import annotations
 
+import copy
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -259,3 +261,13 @@ class PhaseSpec:
     @property
     def param_names(self):
         return [p.name for p in self.params]
+
+    def copy(self) -> "PhaseSpec":
+        """A copy to resolve (PhaseNumerics binds the copy to its ODE): the user's spec stays as given.
+        The lists and their items are copied, the ODE's class and options are shared."""
+        new = copy.copy(self)
+        for name in ("states", "controls", "params", "path_constraints", "boundary_constraints"):
+            setattr(new, name, [copy.copy(item) for item in getattr(self, name)])
+        for p in new.params:
+            p.val = np.array(p.val, dtype=float)
+        return new

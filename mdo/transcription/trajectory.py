@@ -194,6 +194,8 @@ class Trajectory(om.Group):
             raise InputError("a trajectory needs at least one phase", key="phases")
         if self._direct:
             self.linear_solver = om.DirectSolver(assemble_jac=True)
+        for ph in self.phases.values():
+            ph.numerics  # each phase's spec resolved against its ODE (a copy: the user's stays as given)
         names = list(self.phases)
         linked_b = {b for _, b in self.links}
         items = self._link_items()
