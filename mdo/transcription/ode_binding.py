@@ -8,6 +8,7 @@ import numpy as np
 from openmdao.utils.units import simplify_unit, unit_conversion
 
 from mdo.errors import InputError
+from mdo.transcription.validity import domain_text, impossible
 
 #: dymos's tag of an ODE input that takes one value for every node
 STATIC_TAG = "dymos.static_target"
@@ -108,7 +109,7 @@ def bind_phase(spec, cache) -> list:
         p.domain = _domain(spec.ode_class, p.name, ins[p.name]["units"], p.units)
         if impossible(p, p.val):
             raise InputError(f"parameter {p.name!r} = {p.val.tolist()} {p.units or ''} is outside "
-                             f"{spec.ode_class.__name__}'s physical domain {_domain_text(p)}",
+                             f"{spec.ode_class.__name__}'s physical domain {domain_text(p)}",
                              key=f"parameters.{p.name}")
     # a time-dependent ODE: 'time' (the phase's initial time plus the time since its start) and
     # 'time_phase' (the time since the phase's start), as dymos names them, fed where declared
@@ -177,24 +178,3 @@ def _domain(ode_class, name, ode_units, units):
     def conv(v):
         return None if v is None else (v + off) * fac
     return conv(lo), conv(hi)
-
-
-def impossible(p, value) -> np.ndarray | bool:
-    """Whether parameter p's value lies outside its ODE's physical domain (per candidate for a batch
-    (n, ...) of values, else one bool)."""
-    if getattr(p, "domain", None) is None:
-        return False
-    lo, hi = p.domain
-    v = np.asarray(value, dtype=float)
-    v = v.reshape(v.shape[0], -1) if v.ndim > 1 else v.reshape(1, -1)
-    out = np.zeros(v.shape[0], dtype=bool)
-    if lo is not None:
-        out |= np.any(v < lo, axis=1)
-    if hi is not None:
-        out |= np.any(v > hi, axis=1)
-    return out if np.ndim(value) > 1 else bool(out[0])
-
-
-def _domain_text(p):
-    lo, hi = p.domain
-    return f"[{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}] {p.units or ''}".rstrip()

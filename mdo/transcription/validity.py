@@ -16,7 +16,6 @@ from __future__ import annotations
 import numpy as np
 
 from mdo.errors import InputError
-from mdo.transcription.ode_binding import impossible
 
 
 def domain_test(spec, checks_given, ev):
@@ -58,3 +57,25 @@ def impossible_candidates(spec, pv_all, n) -> np.ndarray:
     for p in spec.params:
         bad |= impossible(p, np.asarray(pv_all[p.name], dtype=float).reshape(n, -1))
     return bad
+
+
+def impossible(p, value) -> np.ndarray | bool:
+    """Whether parameter p's value lies outside its ODE's physical domain (per candidate for a batch
+    (n, ...) of values, else one bool)."""
+    if getattr(p, "domain", None) is None:
+        return False
+    lo, hi = p.domain
+    v = np.asarray(value, dtype=float)
+    v = v.reshape(v.shape[0], -1) if v.ndim > 1 else v.reshape(1, -1)
+    out = np.zeros(v.shape[0], dtype=bool)
+    if lo is not None:
+        out |= np.any(v < lo, axis=1)
+    if hi is not None:
+        out |= np.any(v > hi, axis=1)
+    return out if np.ndim(value) > 1 else bool(out[0])
+
+
+def domain_text(p):
+    """A parameter's domain as [lower, upper] units, for messages."""
+    lo, hi = p.domain
+    return f"[{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}] {p.units or ''}".rstrip()
