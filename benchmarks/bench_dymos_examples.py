@@ -21,6 +21,11 @@ load; evaluation counts do not. The last line is one JSON object.
 
     python benchmarks/bench_dymos_examples.py [--problems min_time_climb,brachistochrone,goddard]
         [--drivers slsqp,ipopt] [--quick] [--derivatives exact|fd] [--grid PROBLEM=NSEG/NC/STEPS ...]
+        [--interp pchip|linear] [--segments equal|free]
+
+Our segments are equal fractions of the phase, as dymos's are (EqualSegments: a linear equality on the
+segment durations); --segments free leaves every segment's duration free, the platform's default, with
+which the climb does not converge (docs/dymos-examples.md).
 """
 from __future__ import annotations
 
@@ -67,6 +72,51 @@ def _iterations(driver):
     return int(r.nit) if r is not None and hasattr(r, "nit") else -1
 
 
+class EqualSegments(om.ExplicitComponent):
+    """d_k = t_duration[k+1] - t_duration[k] (s): with d = 0 the segments are equal fractions of the phase.
+
+    dymos's segments are fixed fractions of the phase (its `segment_ends`, evenly spaced by default) and the
+    phase has one time variable, the duration. Here every segment's duration is a design variable; left
+    free, the n - 1 ways of moving the segment boundaries along the trajectory change the objective only
+    through the discretisation error, the reduced Hessian is nearly singular along them, and neither IPOPT
+    (L-BFGS) nor SLSQP converges on the climb (docs/dymos-examples.md, "Why the climb did not converge").
+    The benchmark poses dymos's problem: equal segments, a linear equality constraint."""
+
+    def initialize(self):
+        self.options.declare("num_segments", types=int)
+
+    def setup(self):
+        n = self.options["num_segments"]
+        self.add_input("t", shape=(n,), units="s")
+        self.add_output("d", shape=(n - 1,), units="s")
+        r = np.arange(n - 1)
+        self.declare_partials("d", "t", rows=np.r_[r, r], cols=np.r_[r + 1, r], val=np.r_[np.ones(n - 1), -np.ones(n - 1)])
+
+    def compute(self, inputs, outputs):
+        outputs["d"] = np.diff(inputs["t"])
+
+
+def equal_segments(traj, phase, nseg, ref):
+    """Tie the phase's segment durations together (EqualSegments), a linear equality constraint."""
+    if nseg < 2:
+        return
+    traj.add_subsystem(f"{phase}_equal_segments", EqualSegments(num_segments=nseg))
+    traj.connect(f"{phase}.design.t_duration", f"{phase}_equal_segments.t")
+    traj.add_constraint(f"{phase}_equal_segments.d", equals=0.0, ref=ref, linear=True)
+
+
+def _duration_bounds(ph, nseg, bounds, ref, segments):
+    """dymos's duration_bounds (s) and duration_ref. With equal segments they are each segment's bounds
+    divided by n (the same set; a constraint on the sum as well would be the same rows twice). With free
+    segments: the sum's bounds (set_time_options), each segment within (0, upper]."""
+    lo, hi = bounds
+    if segments == "equal":
+        ph.set_segment_duration_bounds(lo / nseg, hi / nseg, ref=ref / nseg)
+    else:
+        ph.set_time_options(duration_bounds=bounds, duration_ref=ref)
+        ph.set_segment_duration_bounds(lo / nseg / 10.0, hi, ref=ref / nseg)
+
+
 # ------------------------------------------------------------------------------------------- problems
 class MinTimeClimb:
     """dymos's min-time-to-climb (its test_ex_min_time_climb settings: the same bounds, refs, boundary and
@@ -76,9 +126,10 @@ class MinTimeClimb:
     grid_dymos = (15, 3)         # Radau segments, order (dymos's own example)
     grid_ours = (8, 3, 4)        # segments, control nodes a segment, RK4 steps a segment
     grid_quick = (8, 3, 4)
-    control_interp = "pchip"
+    # linear, not pchip: pchip's slopes are not differentiable functions of the node values (harmonic
+    # means, zero at sign changes); on the climb IPOPT needed 135 iterations with pchip, 74-85 with linear
+    control_interp = "linear"
     objective_ref = 100.0
-    total_duration_bounds = False
     STATES = {"r": ((0.0, 111319.54), "m"), "h": ((100.0, 20000.0), "m"), "v": ((135.964, 283.159), "m/s"),
               "gam": ((0.0, 0.0), "rad"), "m": ((19030.468, 16841.431), "kg")}
     CONTROLS = {"alpha": ((0.0, 0.0), "deg")}
@@ -126,7 +177,7 @@ class MinTimeClimb:
         ph.set_control_val("alpha", [0.0, 0.0], units="deg")
         return p, lambda: float(p.get_val("traj.phase0.timeseries.time")[-1, 0])
 
-    def ours(self, driver, nseg, nc, steps, derivatives, control_interp="pchip"):
+    def ours(self, driver, nseg, nc, steps, derivatives, control_interp="pchip", segments="equal"):
         from mdo.transcription.phase import Phase
         from mdo.transcription.trajectory import Trajectory
         traj = Trajectory(transcription="multiple")
@@ -138,20 +189,17 @@ class MinTimeClimb:
         ph.add_parameter("S", 49.2386, units="m**2")
         ph.add_parameter("Isp", 1600.0, units="s")
         ph.add_parameter("throttle", 1.0)
-        if self.total_duration_bounds:
-            ph.set_time_options(duration_bounds=(50, 400), duration_ref=100.0)
-        # (without the total's bounds, as in the runs that got closest: the segments' bounds alone allow
-        # 10 to 800 s, and the optimum is far from both)
-        ph.set_segment_duration_bounds(10.0 / nseg, 800.0 / nseg, ref=100.0 / nseg)
+        _duration_bounds(ph, nseg, (50.0, 400.0), 100.0, segments)
         ph.add_boundary_constraint("h", loc="final", equals=20000, ref=1.0e3, units="m")
         ph.add_boundary_constraint("aero.mach", loc="final", equals=1.0)
         ph.add_boundary_constraint("gam", loc="final", equals=0.0)
         ph.add_path_constraint("h", lower=100.0, upper=20000, ref=20000, units="m")
         ph.add_path_constraint("aero.mach", lower=0.1, upper=1.8)
-        # dymos's ref is 1 s; here the objective is scaled like the duration (ref 100 s): with ref 1 s
-        # neither SLSQP nor IPOPT got near the optimum from the linear guess (t_f 400 s, 287 s)
+        # dymos's ref is 1 s; here the objective is scaled like the duration (ref 100 s)
         ph.add_objective("time", loc="final", ref=self.objective_ref)
         traj.add_phase("phase0", ph)
+        if segments == "equal":
+            equal_segments(traj, "phase0", nseg, 100.0 / nseg)
         p = om.Problem(model=traj, reports=False)
         p.driver = driver
         p.setup()
@@ -199,7 +247,7 @@ class Brachistochrone:
         ph.set_control_val("theta", [5.0, 100.5], units="deg")
         return p, lambda: float(p.get_val("traj.phase0.timeseries.time")[-1, 0])
 
-    def ours(self, driver, nseg, nc, steps, derivatives, control_interp="pchip"):
+    def ours(self, driver, nseg, nc, steps, derivatives, control_interp="pchip", segments="equal"):
         from mdo.transcription.phase import Phase
         from mdo.transcription.trajectory import Trajectory
         traj = Trajectory(transcription="multiple")
@@ -210,12 +258,13 @@ class Brachistochrone:
         ph.add_state("v", fix_initial=True, ref=10.0)
         ph.add_control("theta", units="deg", lower=0.01, upper=179.9, ref=100.0)
         ph.add_parameter("g", 9.80665, units="m/s**2")
-        ph.set_time_options(duration_bounds=(0.5, 10))
-        ph.set_segment_duration_bounds(0.01, 10.0, ref=1.0 / nseg)
+        _duration_bounds(ph, nseg, (0.5, 10.0), 1.0, segments)
         ph.add_boundary_constraint("x", loc="final", equals=10.0, ref=10.0)
         ph.add_boundary_constraint("y", loc="final", equals=5.0, ref=10.0)
         ph.add_objective("time", loc="final", scaler=10)
         traj.add_phase("phase0", ph)
+        if segments == "equal":
+            equal_segments(traj, "phase0", nseg, 1.0 / nseg)
         p = om.Problem(model=traj, reports=False)
         p.driver = driver
         p.setup()
@@ -264,7 +313,7 @@ class Goddard:
         ph.set_control_val("T", [0.0, 0.0], units="lbf")
         return p, lambda: float(p.get_val("traj.phase0.timeseries.h", units="ft")[-1, 0])
 
-    def ours(self, driver, nseg, nc, steps, derivatives, control_interp="pchip"):
+    def ours(self, driver, nseg, nc, steps, derivatives, control_interp="pchip", segments="equal"):
         from mdo.transcription.phase import Phase
         from mdo.transcription.trajectory import Trajectory
         traj = Trajectory(transcription="multiple")
@@ -274,13 +323,14 @@ class Goddard:
         ph.add_state("v", units="ft/s", rate_source="v_dot", fix_initial=True, lower=0, ref=1000)
         ph.add_state("m", units="slug", rate_source="m_dot", fix_initial=True, lower=1e-3, upper=3.0, ref=3)
         ph.add_control("T", units="lbf", lower=0, upper=200, ref=200)
-        ph.set_time_options(duration_bounds=(20, 80), duration_ref=100)
-        ph.set_segment_duration_bounds(0.05, 80.0, ref=100.0 / nseg)
+        _duration_bounds(ph, nseg, (20.0, 80.0), 100.0, segments)
         # dymos's fix_final m (a fixed design variable there) as the equality it amounts to
         ph.add_boundary_constraint("m", loc="final", equals=1.0, ref=3, units="slug")
         traj.add_phase("phase0", ph)
         # dymos's add_objective("h", scaler=-1) maximises h; Phase.add_objective takes positive scalers only
         traj.set_objective("phase0", "h", loc="final", scale=-1.0)
+        if segments == "equal":
+            equal_segments(traj, "phase0", nseg, 100.0 / nseg)
         p = om.Problem(model=traj, reports=False)
         p.driver = driver
         p.setup()
@@ -314,7 +364,7 @@ def solve(build, driver):
 
 
 def run(problem, drivers=("slsqp", "ipopt"), grid_ours=None, grid_dymos=None, derivatives="exact", tol=1e-6,
-        max_iter=500, control_interp=None):
+        max_iter=500, control_interp=None, segments="equal"):
     """{driver: {"ours": figures, "dymos": figures}} for one problem (a PROBLEMS class or its name)."""
     P = PROBLEMS[problem]() if isinstance(problem, str) else problem()
     go = grid_ours or P.grid_ours
@@ -324,8 +374,9 @@ def run(problem, drivers=("slsqp", "ipopt"), grid_ours=None, grid_dymos=None, de
     for kind in drivers:
         res[kind] = {
             "dymos": solve(lambda d: P.dymos(d, *gd), _driver(kind, tol, max_iter, ours=False)),
-            "ours": solve(lambda d: P.ours(d, *go, derivatives, interp), _driver(kind, tol, max_iter, ours=True)),
-            "grid_ours": "/".join(map(str, go)) + ("" if interp == "pchip" else f" {interp}"),
+            "ours": solve(lambda d: P.ours(d, *go, derivatives, interp, segments),
+                          _driver(kind, tol, max_iter, ours=True)),
+            "grid_ours": "/".join(map(str, go)) + f" {interp}" + ("" if segments == "equal" else " free"),
             "grid_dymos": f"{gd[0]}x{gd[1]}"}
     return res
 
@@ -340,6 +391,9 @@ def main(argv=None) -> int:
                     help="PROBLEM=NSEG/NC/STEPS: our grid for that problem (segments, control nodes, RK4 steps)")
     ap.add_argument("--interp", choices=("pchip", "linear"), default=None,
                     help="our controls' interpolation between nodes (default: each problem's)")
+    ap.add_argument("--segments", choices=("equal", "free"), default="equal",
+                    help="our segment durations: equal (dymos's fixed segment spacing, the default) or each one a "
+                         "free design variable (the platform's own default, which does not converge on the climb)")
     ap.add_argument("--no-warmup", action="store_true",
                     help="no untimed warm-up solve (imports, compiled kernels, dymos's first set-up) first")
     ap.add_argument("--tol", type=float, default=1e-6)
@@ -358,12 +412,12 @@ def main(argv=None) -> int:
     for name in filter(None, args.problems.split(",")):
         P = PROBLEMS[name]
         go = grids.get(name, P.grid_quick if args.quick else P.grid_ours)
-        res = run(name, drivers, go, None, args.derivatives, args.tol, args.max_iter, args.interp)
+        res = run(name, drivers, go, None, args.derivatives, args.tol, args.max_iter, args.interp, args.segments)
         for kind, r in res.items():
             rows.append((name, kind, r))
             print(name, kind, {k: r[k] for k in ("grid_ours", "grid_dymos")}, r["ours"], r["dymos"], flush=True)
 
-    print(f"\n{'problem':16s} {'driver':6s} {'grid ours':>10s} {'dymos':>6s} {'conv.':>7s} {'objective ours':>15s} "
+    print(f"\n{'problem':16s} {'driver':6s} {'grid ours':>18s} {'dymos':>6s} {'conv.':>7s} {'objective ours':>15s} "
           f"{'dymos':>12s} {'rel. diff':>9s} {'wall s ours':>15s} {'dymos':>13s} {'ratio':>6s} "
           f"{'iter':>9s} {'model evals':>11s} {'deriv evals':>11s}")
     figures = {"derivatives": args.derivatives, "tol": args.tol}
@@ -371,7 +425,7 @@ def main(argv=None) -> int:
         o, d = r["ours"], r["dymos"]
         rel = (o["value"] - d["value"]) / abs(d["value"])
         ratio = o["wall_s"] / d["wall_s"]
-        print(f"{name:16s} {kind:6s} {r['grid_ours']:>10s} {r['grid_dymos']:>6s} "
+        print(f"{name:16s} {kind:6s} {r['grid_ours']:>18s} {r['grid_dymos']:>6s} "
               f"{('yes' if o['converged'] else 'NO') + '/' + ('yes' if d['converged'] else 'NO'):>7s} "
               f"{o['value']:15.4f} {d['value']:12.4f} {rel:9.2e} {o['wall_s']:6.1f} ({o['solve_s']:6.1f}) "
               f"{d['wall_s']:5.1f} ({d['solve_s']:5.1f}) {ratio:6.2f} {o['iterations']:4d}/{d['iterations']:<4d} "
