@@ -150,19 +150,22 @@ def test_a_time_dependent_ode_propagates_its_known_solution(clock, t_initial, un
     np.testing.assert_allclose(xdot - p.get_val("p.propagate.path:controls:u"), t + start, rtol=1e-12)
 
 
-@pytest.mark.parametrize("derivatives", ["exact", "fd"])
+@pytest.mark.parametrize("transcription,derivatives", [("multiple", "exact"), ("multiple", "fd"),
+                                                      ("single", "exact")])
 @pytest.mark.parametrize("clock", ["time", "time_phase"])
-def test_check_totals_of_a_time_dependent_ode(derivatives, clock):
-    p, traj = _drift_problem("multiple", derivatives, clock)
-    set_guess(p, traj, single_to_multiple(traj, _drift_guess()))
-    p.set_val("p.design.states:x", p.get_val("p.design.states:x") + 0.05)
+def test_check_totals_of_a_time_dependent_ode(transcription, derivatives, clock):
+    p, traj = _drift_problem(transcription, derivatives, clock)
+    g = _drift_guess()
+    set_guess(p, traj, single_to_multiple(traj, g) if transcription == "multiple" else g)
+    if transcription == "multiple":
+        p.set_val("p.design.states:x", p.get_val("p.design.states:x") + 0.05)
     p.run_model()
     got, want = _richardson_totals(p)
     assert _rel(got, want) < (1e-8 if derivatives == "exact" else 1e-6)
 
 
 # (multiple shooting with finite-difference propagation derivatives stalls short of tol 1e-8 on
-# their noise; the exact ones converge to 1e-12; single shooting has finite differences only)
+# their noise; the exact ones converge to 1e-12)
 @pytest.mark.parametrize("transcription,derivatives", [("multiple", "exact"), ("single", "fd")])
 @pytest.mark.parametrize("clock", ["time", "time_phase"])
 def test_the_time_dependent_problem_solves_to_its_known_optimum(transcription, derivatives, clock):
@@ -175,6 +178,20 @@ def test_the_time_dependent_problem_solves_to_its_known_optimum(transcription, d
     assert p.get_val("p.propagate.x_final:c")[-1] == pytest.approx(0.125, abs=1e-9 if exact else 1e-6)
     # J is quadratic about its minimum: u is found to about the square root of J's accuracy
     np.testing.assert_allclose(p.get_val("p.design.controls:u"), 0.5, atol=1e-4 if exact else 1e-2)
+
+
+def test_single_shooting_with_exact_derivatives_converges_where_differences_stall():
+    """Linear control interpolation (smooth in the node values; pchip has kinks where neighbouring
+    nodes are equal, as they are at this optimum, u = 1/2 everywhere): the exact chain reaches J = 1/8
+    to 1e-12 (central differences stop about 1e-8 short, measured)."""
+    got = {}
+    for derivatives in ("exact", "fd"):
+        p, traj = _drift_problem("single", derivatives, "time", interp="linear")
+        set_guess(p, traj, _drift_guess())
+        p.run_driver()
+        assert p.driver.result.success
+        got[derivatives] = abs(p.get_val("p.propagate.x_final:c")[-1] - 0.125)
+    assert got["exact"] < 1e-12 and got["fd"] > got["exact"]
 
 
 @pytest.mark.parametrize("transcription", ["multiple", "single"])

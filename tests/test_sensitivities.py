@@ -265,6 +265,39 @@ def test_segment_jacobian_of_the_ascent_ode_matches_differences(mode, method):
         assert _rel(Jp[name], want) < 1e-8
 
 
+@pytest.mark.parametrize("mode, method", [("rocket", "rk4"), ("rocket", "bs3"), ("airbreathing", "rk4")])
+def test_single_shooting_chain_of_the_ascent_ode_matches_differences(mode, method):
+    """Single shooting's exact Jacobian (the segments' sensitivities chained through the segment starts)
+    against fourth-order differences of the single-shooting lane itself: every output, w.r.t. the initial
+    states, every segment's control nodes and duration, and two parameters. (Not the air-breathing ODE
+    with BS3: there the differences of the three-segment chain do not settle below 1.3e-8 at any step
+    from 3e-4 to 3e-3, so they are no oracle at 1e-8; its segments are checked one by one above.)"""
+    from mdo.transcription import SingleShooting
+    SS = SingleShooting()
+    N = _phase_numerics({"mode": mode}, method, 8, 5, intervals=True, nseg=3)
+    rng = np.random.default_rng(11)
+    L = N.layout(SS)
+    z = np.empty(L.nz)
+    z[L.z_states] = [6378137.0 + 1.5e4, 0.05, 0.0, 800.0, 0.05, np.pi / 2, 2.2e5]
+    ramp = np.linspace(0.0, 1.0, N.nc)[None, :] * rng.uniform(0.5, 1.0, (N.nseg, 1))
+    z[L.z["controls:alpha"][0]] = (0.05 + 0.2 * ramp).ravel()
+    z[L.z["controls:throttle"][0]] = (0.95 - 0.1 * ramp).ravel()
+    z[L.z["t_duration"][0]] = rng.uniform(20, 40, N.nseg)
+    pv = N.param_values()
+    y, J, Jp = SS.exact_jacobian(N, z[None], pv, ["S_ref", "m_dry"])
+    np.testing.assert_array_equal(y, SS.evaluate(N, z[None], pv))
+    # the oracle's steps: three segments chained carry the round-off of three, so steps 3x the
+    # single segment's balance it against the truncation (the oracle's own error, ~4e-9 here)
+    rel = np.full(L.nz, 3e-3)
+    for c in ("alpha", "throttle"):
+        rel[L.z[f"controls:{c}"][0]] = 6e-4
+    want = richardson(lambda zz: SS.evaluate(N, zz[None], pv)[0], z, rel * SS.scale(N))
+    assert _rel(J[0], want) < 1e-8
+    for name, step in (("S_ref", 0.1), ("m_dry", 10.0)):
+        want = richardson(lambda q: SS.evaluate(N, z[None], {**pv, name: q})[0], pv[name], [step])
+        assert _rel(Jp[name][0], want) < 1e-8
+
+
 def test_a_stopped_lane_has_the_derivative_of_its_stop_state():
     """A lane that leaves the model's domain keeps its last state inside; the tangent is that
     state's (the number of steps flown does not change under a small perturbation)."""

@@ -38,8 +38,8 @@ class PropagationComp(om.ExplicitComponent):
                                   "a free initial time, or a phase that starts when the previous one ends")
         self.options.declare("derivatives", values=("fd", "exact"), default="fd",
                              desc="partials of the propagation: 'exact', forward sensitivities of the RK "
-                                  "map with the ODE's own partials (multiple shooting; single shooting "
-                                  "keeps finite differences), or 'fd', batched central differences")
+                                  "map with the ODE's own partials (chained through the segments in single "
+                                  "shooting), or 'fd', batched central differences")
 
     def setup(self):
         N: PhaseNumerics = self.options["numerics"]

@@ -35,6 +35,8 @@ class LaneLayout:
         #: lanes per phase: the leading axis of the component's inputs split into lanes
         self.lanes = nseg // self.rep
         self.z, self.zgroup, self.nz = self._offsets(z_blocks)
+        #: the z indices of the states, one per state in spec order
+        self.z_states = np.arange(self.zgroup["states"].start, self.zgroup["states"].stop)
         y, self.ygroup, self.ny = self._offsets(y_blocks)
         self.flown = y.pop(None)[0]
         # the component declares its partials in this order, and OpenMDAO's total sparsity, found

@@ -40,9 +40,9 @@ class Phase(om.Group):
     """fd_step: the propagation's central-difference step as a fraction of each variable's ref
     (state, control and duration refs; differences.fd_steps). dense_samples_per_step: samples per
     RK step of the dense output on which path constraints with enforce='intervals' are taken.
-    derivatives: the propagation's partials in multiple shooting, 'exact' (forward sensitivities
-    of the RK map with the ODE's own partials) or 'fd' (central differences); single shooting
-    always uses central differences. transcription: MultipleShooting(...) or SingleShooting(...) (or
+    derivatives: the propagation's partials, 'exact' (forward sensitivities of the RK map with the
+    ODE's own partials; in single shooting chained through the segment starts) or 'fd' (central
+    differences). transcription: MultipleShooting(...) or SingleShooting(...) (or
     their names) for this phase, optionally carrying its grid (num_segments, num_control_nodes,
     steps_per_segment, method, num_path_points, also accepted here; defaults 4, 3, 10, 'bs3', steps + 1);
     None: the Trajectory's. initial_time (s): the phase's start time. An ODE input named

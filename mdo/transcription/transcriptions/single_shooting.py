@@ -5,17 +5,25 @@ bounds is a whole trajectory. One propagation lane per phase."""
 from __future__ import annotations
 
 import numpy as np
+import openmdao.api as om
 
 from mdo.errors import InputError
 from mdo.transcription.differences import control_sides, differences, fd_steps, param_jacobian
 from mdo.transcription.layout import LaneLayout
+from mdo.transcription.numerics import T0_KEY
 from mdo.transcription.transcriptions.base import Transcription
+
+
+def _multiple():
+    from mdo.transcription.transcriptions.multiple_shooting import MultipleShooting
+    return MultipleShooting()  # the segments' own sensitivities, chained
 
 
 class SingleShooting(Transcription):
     """Segments chain from the phase's initial states (inputs); the segment start states are outputs.
 
-    Its partials are central differences. Every control node keeps its own bounds (the global
+    Its partials are central differences, or with derivatives='exact' the segments' forward
+    sensitivities chained through the segment starts. Every control node keeps its own bounds (the global
     search samples in them), and bounds stay design-variable bounds."""
 
     name = "single"
@@ -78,7 +86,66 @@ class SingleShooting(Transcription):
         Jp = {k: N.reduce_jacobian(y0, v[None], L) for k, v in Jp.items()}
         return N.reduce_lanes(y0, L), N.reduce_jacobian(y0, J[None], L), Jp
 
+    def exact_jacobian(self, N, z, pvals, param_derivs=()):
+        """fd_jacobian's outputs by the chain rule through the segments' exact sensitivities
+        (MultipleShooting.exact_jacobian at the chain's own segment starts): segment i starts where
+        segment i - 1 ends, and at the sum of the durations before it."""
+        MS = _multiple()
+        Ls, Lm = N.layout(self), N.layout(MS)
+        nseg, nx = N.nseg, N.nx
+        Y = self.evaluate(N, z, pvals)
+        y = Y[0]
+        X0 = np.stack([y[Ls.y[f"states:{s.name}"][0]] for s in N.spec.states], axis=1)  # (nseg, nx)
+        U = np.stack([z[0, Ls.z[f"controls:{c.name}"][0]].reshape(nseg, N.nc) for c in N.spec.controls], axis=1) \
+            if N.nu else np.zeros((nseg, 0, N.nc))
+        DT = z[0, Ls.z["t_duration"][0]]
+        starts = np.cumsum(DT) - DT
+        _, Jm, Jpm = MS.exact_jacobian(N, MS.segment_inputs(N, X0, U, DT), pvals, param_derivs, starts)
+        Jt = Jpm.pop(T0_KEY, None)
+        cols = {name: Jpm[name].shape[-1] for name in param_derivs}
+        nd = Ls.nz + sum(cols.values())  # z, then each parameter's elements
+        pcols, c0 = {}, Ls.nz
+        for name, size in cols.items():
+            pcols[name], c0 = slice(c0, c0 + size), c0 + size
+        D = np.zeros((Ls.ny, nd))
+        dx0 = np.zeros((nx, nd))  # d(segment start state)/d(z, parameters), the first: the initial states
+        dx0[:, Ls.z_states] = np.eye(nx)
+        dur = Ls.z["t_duration"][0]
+        for i in range(nseg):
+            dzi = np.zeros((Lm.nz, nd))  # the segment's inputs w.r.t. the lane's
+            dzi[Lm.zgroup["states"]] = dx0
+            for c in N.spec.controls:
+                dzi[Lm.z[f"controls:{c.name}"][0], Ls.z[f"controls:{c.name}"][0].reshape(nseg, -1)[i]] = 1.0
+            dzi[Lm.z["t_duration"][0], dur[i]] = 1.0
+            Di = Jm[i] @ dzi
+            for name, sl in pcols.items():
+                Di[:, sl] += Jpm[name][i]
+            if Jt is not None:  # the segment's start time: the sum of the durations before it
+                Di[:, dur[:i]] += Jt[i]
+            for name, (rows, _) in Lm.y.items():
+                D[Ls.y[name][0].reshape(nseg, -1)[i]] = Di[rows]
+            D[Ls.flown.reshape(nseg, -1)[i]] = Di[Lm.flown]
+            for j, s in enumerate(N.spec.states):
+                D[Ls.y[f"states:{s.name}"][0][i]] = dx0[j]
+            dx0 = np.stack([Di[Lm.y[f"x_final:{s.name}"][0][0]] for s in N.spec.states])
+        Jp = {name: D[None, :, sl] for name, sl in pcols.items()}
+        return Y, D[None, :, :Ls.nz], Jp
+
+    def check_derivatives(self, N, derivatives, param_derivs):
+        if derivatives != "exact":
+            return False
+        _multiple().exact_tangents(N).check(N.nseg, param_derivs)  # an ODE they cannot take fails here, named
+        return True
+
     def jacobian(self, N, z, pvals, param_derivs=(), starts=None, exact=False, where=""):
+        """The exact chain (derivatives='exact') where it gives finite values, else central differences."""
+        if exact:
+            try:
+                res = self.exact_jacobian(N, z, pvals, param_derivs)
+                if np.all(np.isfinite(res[1])) and all(np.all(np.isfinite(v)) for v in res[2].values()):
+                    return res
+            except om.AnalysisError:
+                pass
         return self.fd_jacobian(N, z, pvals, param_derivs)
 
     # ------------------------------------------------------------------ the propagation component
