@@ -23,7 +23,7 @@ load; evaluation counts do not. The last line is one JSON object.
         [--drivers slsqp,ipopt] [--quick] [--derivatives exact|fd] [--grid PROBLEM=NSEG/NC/STEPS ...]
         [--interp pchip|linear] [--segments equal|free]
 
-Our segments are equal fractions of the phase, as dymos's are (EqualSegments: a linear equality on the
+Our segments are equal fractions of the phase, as dymos's are (equal_segments: a linear equality on the
 segment durations); --segments free leaves every segment's duration free, the platform's default, with
 which the climb does not converge (docs/dymos-examples.md).
 """
@@ -72,37 +72,19 @@ def _iterations(driver):
     return int(r.nit) if r is not None and hasattr(r, "nit") else -1
 
 
-class EqualSegments(om.ExplicitComponent):
-    """d_k = t_duration[k+1] - t_duration[k] (s): with d = 0 the segments are equal fractions of the phase.
-
-    dymos's segments are fixed fractions of the phase (its `segment_ends`, evenly spaced by default) and the
-    phase has one time variable, the duration. Here every segment's duration is a design variable; left
-    free, the n - 1 ways of moving the segment boundaries along the trajectory change the objective only
-    through the discretisation error, the reduced Hessian is nearly singular along them, and neither IPOPT
-    (L-BFGS) nor SLSQP converges on the climb (docs/dymos-examples.md, "Why the climb did not converge").
-    The benchmark poses dymos's problem: equal segments, a linear equality constraint."""
-
-    def initialize(self):
-        self.options.declare("num_segments", types=int)
-
-    def setup(self):
-        n = self.options["num_segments"]
-        self.add_input("t", shape=(n,), units="s")
-        self.add_output("d", shape=(n - 1,), units="s")
-        r = np.arange(n - 1)
-        self.declare_partials("d", "t", rows=np.r_[r, r], cols=np.r_[r + 1, r], val=np.r_[np.ones(n - 1), -np.ones(n - 1)])
-
-    def compute(self, inputs, outputs):
-        outputs["d"] = np.diff(inputs["t"])
-
-
 def equal_segments(traj, phase, nseg, ref):
-    """Tie the phase's segment durations together (EqualSegments), a linear equality constraint."""
+    """dymos's segments are fixed fractions of the phase (its `segment_ends`, evenly spaced by default) and
+    the phase has one time variable, its duration. Here every segment's duration is a design variable; left
+    free, the n - 1 ways of moving the segment boundaries along the trajectory change the objective only
+    through the discretisation error, and neither IPOPT nor SLSQP converges on the climb
+    (docs/dymos-examples.md). The benchmark poses dymos's problem: equal segments, as a linear equality
+    constraint on the durations (mdo.transcription.timing.SegmentSpacingComp)."""
+    from mdo.transcription.timing import SegmentSpacingComp
     if nseg < 2:
         return
-    traj.add_subsystem(f"{phase}_equal_segments", EqualSegments(num_segments=nseg))
-    traj.connect(f"{phase}.design.t_duration", f"{phase}_equal_segments.t")
-    traj.add_constraint(f"{phase}_equal_segments.d", equals=0.0, ref=ref, linear=True)
+    traj.add_subsystem(f"{phase}_segment_spacing", SegmentSpacingComp(num_segments=nseg))
+    traj.connect(f"{phase}.design.t_duration", f"{phase}_segment_spacing.t_duration")
+    traj.add_constraint(f"{phase}_segment_spacing.spacing", equals=0.0, ref=ref, linear=True)
 
 
 def _duration_bounds(ph, nseg, bounds, ref, segments):
@@ -281,7 +263,9 @@ class Goddard:
     grid_dymos = (20, 3)
     grid_ours = (20, 3, 4)
     grid_quick = (10, 3, 4)
-    control_interp = "pchip"
+    # linear, not pchip: with pchip neither SLSQP nor IPOPT converged (IPOPT 500 iterations, 2.2e-4 off);
+    # with linear both do
+    control_interp = "linear"
     STATES = {"h": ((0.0, 10000.0), "ft"), "v": ((0.0, 0.0), "ft/s"), "m": ((3.0, 1.0), "slug")}
     CONTROLS = {"T": ((0.0, 0.0), "lbf")}
     DURATION = 40.0

@@ -104,3 +104,37 @@ def time_options(fix_initial, initial_val, initial_bounds, initial_ref, fix_dura
                        initial_ref=sec(initial_ref) if initial_ref is not None else 1.0,
                        fix_duration=bool(fix_duration), duration_val=sec(duration_val),
                        duration_bounds=pair(duration_bounds), duration_ref=sec(duration_ref))
+
+
+class SegmentSpacingComp(om.ExplicitComponent):
+    """d_k = f_0 t_{k+1} - f_{k+1} t_0 (s), k = 0 .. n-2: zero when every segment's duration t_k is the
+    fraction f_k of the phase's duration (dymos's fixed segment spacing, `segment_ends`; equal fractions
+    by default). Linear in the durations, with constant partials: declare its constraint linear.
+
+    Why: with every segment's duration free, the n - 1 ways of moving the segment boundaries along the
+    trajectory change the objective only through the discretisation error. The reduced Hessian is nearly
+    singular along them and quasi-Newton solvers stall there (dymos's minimum time to climb: IPOPT at its
+    iteration limit with free segments, converged in 74 iterations with equal ones; docs/dymos-examples.md).
+    """
+
+    def initialize(self):
+        self.options.declare("num_segments", types=int, lower=2)
+        self.options.declare("fractions", default=None, allow_none=True,
+                             desc="each segment's share of the phase (n positive numbers; default equal)")
+
+    def setup(self):
+        n = self.options["num_segments"]
+        f = self.options["fractions"]
+        f = np.ones(n) if f is None else np.asarray(f, dtype=float)
+        if f.shape != (n,) or not np.all(f > 0):
+            raise ValueError(f"SegmentSpacingComp: fractions must be {n} positive numbers, got {f!r}")
+        self._f = f / f.sum()
+        self.add_input("t_duration", val=1.0, shape=(n,), units="s")
+        self.add_output("spacing", shape=(n - 1,), units="s", desc="f_0 t_{k+1} - f_{k+1} t_0")
+        r = np.arange(n - 1)
+        self.declare_partials("spacing", "t_duration", rows=np.r_[r, r], cols=np.r_[r + 1, np.zeros(n - 1, int)],
+                              val=np.r_[np.full(n - 1, self._f[0]), -self._f[1:]] * n)
+
+    def compute(self, inputs, outputs):
+        t = inputs["t_duration"]
+        outputs["spacing"] = (self._f[0] * t[1:] - self._f[1:] * t[0]) * self.options["num_segments"]
