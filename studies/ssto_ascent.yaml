@@ -51,6 +51,9 @@ phases:
     validity:
       h: {lower: -10 km, upper: 1000 km}
       m: {lower: 1 kg}
+      # the point-mass equations divide by the speed: through v = 0 the flight-path and heading rates
+      # are meaningless (candidates looped at v < 0 and were graded on their final conditions)
+      v: {lower: 1 m/s}
 
   rocket:
     ode: disciplines.ode:SpaceplaneODE
@@ -77,6 +80,7 @@ phases:
     validity:
       h: {lower: -10 km, upper: 1000 km}
       m: {lower: 1 kg}
+      v: {lower: 1 m/s}
     final_constraints:
       h:     {equals: 100 km, ref: 1 km}
       v:     {equals: v_f, ref: 10 m/s}

@@ -10,9 +10,10 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import openmdao.api as om
 
 from mdo.propagation.adaptive import Event
-from mdo.study.build import build_problem
+from mdo.study.build import build_problem, build_trajectory, set_initial_state
 from mdo.study.spec import Study
 from mdo.transcription.guess import get_guess
 from mdo.transcription.heuristic import PhaseLaw, heuristic_guess
@@ -88,6 +89,53 @@ def random_point(study: Study, seed: int) -> FirstGuesses:
                         time.perf_counter() - t0, {"seed": seed})
 
 
+def bound_states(traj, starts_only=()) -> list[str]:
+    """The phases' state bounds as constraints of a single-shooting Trajectory (call before setup): each
+    bounded state at every path point of every segment, or, for the states named "<phase>.<state>" in
+    `starts_only`, at the segment initial states only (the multiple-shooting NLP's own bounds; a study's
+    certification.bounds_at_segment_starts_only). The first phase's fixed initial state is left out.
+    Returns the constraint aliases, "<phase>.state_bounds:<state>".
+
+    Why (docs/paper-choices.md): in multiple shooting the state bounds of Table I bound the segment-state
+    design variables, and the certification checks them along the refined path; single shooting has no
+    state variables, so without this rule the global search's eq. 5 lacks constraints of (4), and AIDEA
+    ranks trajectories that fly through v < 0 and loop (gamma of hundreds of degrees) by their final
+    conditions alone -- the clusters of the failed runs were such trajectories."""
+    skip = set(starts_only)
+    added = []
+    for k, (pn, ph) in enumerate(traj.phases.items()):
+        spec = ph.spec
+        nseg, npath = spec.num_segments, spec.num_path_points
+        for s in spec.states:
+            lo = s.lower if s.lower is not None and np.isfinite(s.lower) else None
+            hi = s.upper if s.upper is not None and np.isfinite(s.upper) else None
+            if lo is None and hi is None:
+                continue
+            at_starts = f"{pn}.{s.name}" in skip
+            first = 1 if (k == 0 and s.fix_initial) else 0  # the fixed initial state is no constraint
+            n = nseg if at_starts else nseg * npath
+            if first >= n:
+                continue
+            src = f"{pn}.propagate.states:{s.name}" if at_starts else f"{pn}.propagate.path:states:{s.name}"
+            alias = f"{pn}.state_bounds:{s.name}"
+            traj.add_constraint(src, lower=lo, upper=hi, ref=s.ref, indices=list(range(first, n)),
+                                flat_indices=True, alias=alias)
+            added.append(alias)
+    return added
+
+
+def aidea_problem(study: Study, driver):
+    """AIDEA's problem: the study's single-shooting Trajectory with its state bounds (bound_states), `driver`
+    as its driver, set up, the study's initial state set. Returns (problem, trajectory)."""
+    traj = build_trajectory(study, "single")
+    bound_states(traj, study.certification.bounds_at_segment_starts_only)
+    prob = om.Problem(model=traj, reports=False)
+    prob.driver = driver
+    prob.setup()
+    set_initial_state(prob, traj, study)
+    return prob, traj
+
+
 def aidea_run(study: Study, seed: int, progress: bool = True) -> FirstGuesses:
     """One AIDEA run on the single-shooting penalty problem; the best point of each of the first N_C clusters."""
     from mdo.optimize.driver import AIDEADriver
@@ -98,7 +146,7 @@ def aidea_run(study: Study, seed: int, progress: bool = True) -> FirstGuesses:
                       aidea_options=dict(a.options), progress=progress)
     if a.continuity_weight is not None and "continuity_weight" in drv.options:
         drv.options["continuity_weight"] = a.continuity_weight
-    prob, traj = build_problem(study, "single", driver=drv)
+    prob, traj = aidea_problem(study, drv)
     prob.run_driver()
     res = drv.aidea_result
     guesses, labels, clusters = [], [], []
