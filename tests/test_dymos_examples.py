@@ -120,3 +120,24 @@ def test_full_grid_agrees_with_dymos(problem, driver, request):
     assert ours["value"] == pytest.approx(dymos["value"], rel=5e-3)
     if problem == "goddard":
         assert ours["value"] == pytest.approx(_GODDARD_PUBLISHED_FT, rel=5e-3)
+
+
+def test_exact_jacobian_values_are_the_propagations_own():
+    """mdo.transcription.exact takes the lanes' values from its tangent propagation when nothing stops a lane
+    (no validity checks, no interval peaks): they must be the component's propagation (the transcription's
+    evaluate) to the bit, and a lane with a non-finite input stays non-finite in values and Jacobian."""
+    from openmdao.core.driver import Driver
+    from mdo.transcription.exact import SegmentTangents
+    prob, _ = B.MinTimeClimb().ours(Driver(), 4, 3, 2, "exact", "linear")
+    prob.run_model()
+    comp = prob.model.phase0.propagate
+    N, tr = prob.model.phases["phase0"].numerics, comp.options["transcription"]
+    z = comp._z(comp._inputs) * (1.0 + 1e-3 * np.random.default_rng(3).standard_normal((4, 1)))
+    pv = comp._pvals(comp._inputs)
+    y, J, _ = SegmentTangents(N, tr).jacobian(z, pv)
+    assert np.array_equal(y, tr.evaluate(N, z, pv)[:, :y.shape[1]])
+    assert np.all(np.isfinite(J))
+    z[2, 0] = np.nan
+    y2, J2, _ = SegmentTangents(N, tr).jacobian(z, pv)
+    assert np.all(np.isnan(J2[2])) and not np.all(np.isfinite(y2[2]))
+    assert np.array_equal(J2[[0, 1, 3]], J[[0, 1, 3]])

@@ -92,14 +92,24 @@ class SegmentTangents:
         if timed:
             e_t0 = np.zeros(nd)
             e_t0[-1] = 1.0
-        Y0 = self.tr.evaluate(N, z, pvals, t0, raw=True)
         x0 = np.ascontiguousarray(z[:, zg["states"]].T)
         U = z[:, zg["controls"]].reshape(nseg, nu, nc)
         dt = z[:, zg["durations"]][:, 0].copy()
         steps = N.plan.steps
-        frac = Y0[:, L.flown[0]]
-        with np.errstate(invalid="ignore"):
-            flown = np.where(np.isfinite(frac), np.rint(frac * steps), steps).astype(int)
+        # Without validity checks every lane whose states stay finite flies its whole segment, and without
+        # interval peaks (no dense samples) the tangent propagation below gives every value the lanes'
+        # outputs need: no separate propagation for them (it cost as many ODE evaluations as the tangents'
+        # own stages). A lane that goes non-finite falls back to that propagation (below).
+        values_from_tangents = (not N.npeak and N.dense is None
+                                and N._domain(N._rhs(nseg)[0]) is None)
+        if values_from_tangents:
+            Y0 = None
+            flown = np.full(nseg, steps)
+        else:
+            Y0 = self.tr.evaluate(N, z, pvals, t0, raw=True)
+            frac = Y0[:, L.flown[0]]
+            with np.errstate(invalid="ignore"):
+                flown = np.where(np.isfinite(frac), np.rint(frac * steps), steps).astype(int)
 
         ev, rhs = N._rhs(nseg)  # the propagation's own kernel (compiled where it can be) for the values
         jac = self._ode_jacobian(nseg, [s.rate_source for s in N.spec.states], param_derivs)
@@ -144,9 +154,24 @@ class SegmentTangents:
         S0 = np.zeros((nseg, nx, nd))
         S0[:, np.arange(nx), np.arange(nx)] = 1.0
         want_rates = N.npeak > 0
-        with np.errstate(all="ignore"):
-            res = propagate_tangent(fj, x0, S0, dt, N.plan, ust if nu else None, dust if nu else None, ddt,
-                                    p_cols if npar else None, t0=t0, flown=flown, rates=want_rates, dt0=e_t0)
+
+        def tangents(flown):
+            with np.errstate(all="ignore"):
+                return propagate_tangent(fj, x0, S0, dt, N.plan, ust if nu else None, dust if nu else None, ddt,
+                                         p_cols if npar else None, t0=t0, flown=flown, rates=want_rates,
+                                         dt0=e_t0)
+
+        res = tangents(flown)
+        if Y0 is None:
+            Y0 = self._lane_values(res[0], res[2], uall[ntau:ntau + P], x0, dt, ust if nu else None)
+            if not np.isfinite(Y0).all():
+                # a lane that went non-finite: the propagation stops it where it did (the fraction flown),
+                # and the tangents must stop there too
+                Y0 = self.tr.evaluate(N, z, pvals, t0, raw=True)
+                frac = Y0[:, L.flown[0]]
+                with np.errstate(invalid="ignore"):
+                    flown = np.where(np.isfinite(frac), np.rint(frac * steps), steps).astype(int)
+                res = tangents(flown)
         _, S, rec, S_rec = res[:4]
         ny_raw = Y0.shape[1]
         J = np.zeros((nseg, ny_raw, nd))
@@ -176,6 +201,25 @@ class SegmentTangents:
             from mdo.transcription.numerics import T0_KEY
             Jp[T0_KEY] = N.reduce_jacobian(Y0, J[:, :, nd - 1:nd], self.L)
         return N.reduce_lanes(Y0, self.L), N.reduce_jacobian(Y0, Jz, self.L), Jp
+
+    def _lane_values(self, xf, xpath, upath, x0, dt, ust):
+        """The raw lane outputs (multiple_shooting.evaluate's Y) of a propagation without stops and without
+        interval peaks, from its final and path states (nx, B), (nx, P, B) and path controls (P, nu, B); a
+        lane with non-finite inputs or a non-positive duration is non-finite, as there."""
+        L = self.L
+        yg = L.ygroup
+        nb = xf.shape[1]
+        with np.errstate(invalid="ignore"):
+            given = np.isfinite(dt) & (dt > 0) & np.isfinite(x0).all(axis=0)
+            if ust is not None:
+                given &= np.isfinite(ust).all(axis=(0, 1))
+        Y = np.empty((nb, L.ny_raw))
+        Y[:, yg["xf"]] = xf.T
+        Y[:, yg["xpath"]] = xpath.transpose(2, 0, 1).reshape(nb, -1)
+        Y[:, yg["upath"]] = upath.transpose(2, 1, 0).reshape(nb, -1)
+        Y[:, yg["flown"]] = 1.0
+        Y[~given] = np.nan
+        return Y
 
     def _peak_tangents(self, rec, S_rec, R, dR, h, dh, ud, dud, pvals, param_derivs, nd, nz, t0, ddt, e_t0):
         """Per peak, the tangents (B, 2, K, nd) of its knot values and slopes (peaks.py)."""
