@@ -171,6 +171,14 @@ class Trajectory(om.Group):
                              f"would bypass its objective component", key="objective")
         return super().add_objective(name, *args, **kwargs)
 
+    def bound_states(self, starts_only=()) -> list:
+        """Each phase's state bounds as constraints where its transcription's design variables do not hold
+        them (single shooting; before setup); starts_only: "<phase>.<state>" bounded at the segment initial
+        states only. Returns the constraint aliases."""
+        names = list(self.phases)
+        return [alias for pn in names for alias in self.phase_transcription(pn).bound_states(
+            self, pn, pn == names[0], {k.split(".", 1)[1] for k in starts_only if k.split(".", 1)[0] == pn})]
+
     def phase_transcription(self, name):
         """The transcription of phase `name`: its own, else the Trajectory's."""
         return self.phases[name].own_transcription or self.transcription

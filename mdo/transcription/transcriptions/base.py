@@ -112,6 +112,11 @@ class Transcription:
     def add_domain_terms(self, phase):
         """Constraints that grade a trajectory stopped at the edge of the model's domain."""
 
+    def bound_states(self, traj, pn, first, starts_only=()) -> list:
+        """Constraints that hold phase pn's state bounds where its design variables do not (single
+        shooting); returns their aliases."""
+        return []
+
     # ------------------------------------------------------------------ the Trajectory
     def check_link(self, traj, a, b, only):
         """A link from phase a into this transcription's phase b, before anything is built."""

@@ -175,6 +175,35 @@ class SingleShooting(Transcription):
         if phase.validity:
             phase.add_constraint("propagate.t_unflown", upper=0.0, ref=phase.spec.duration_ref)
 
+    def bound_states(self, traj, pn, first, starts_only=()):
+        """Phase pn's state bounds as constraints (before setup): each bounded state at every path point,
+        or, for the states named in `starts_only`, at the segment initial states only. first: the
+        trajectory's first phase (its fixed initial states are no constraint). Returns the aliases,
+        "<phase>.state_bounds:<state>".
+
+        Why: multiple shooting bounds its segment-state design variables; single shooting has no state
+        variables, so without this its problem (eq. 5 of the global search) lacks the state bounds of
+        (4) and ranks trajectories that fly through v < 0 or loop by their final conditions alone."""
+        spec = traj.phases[pn].numerics.spec  # the resolved bounds (in the states' units)
+        nseg, npath = spec.num_segments, spec.num_path_points
+        added = []
+        for s in spec.states:
+            lo = s.lower if s.lower is not None and np.isfinite(s.lower) else None
+            hi = s.upper if s.upper is not None and np.isfinite(s.upper) else None
+            if lo is None and hi is None:
+                continue
+            at_starts = s.name in starts_only
+            skip = 1 if (first and s.fix_initial) else 0
+            n = nseg if at_starts else nseg * npath
+            if skip >= n:
+                continue
+            src = f"{pn}.propagate.states:{s.name}" if at_starts else f"{pn}.propagate.path:states:{s.name}"
+            alias = f"{pn}.state_bounds:{s.name}"
+            traj.add_constraint(src, lower=lo, upper=hi, ref=s.ref, indices=list(range(skip, n)),
+                                flat_indices=True, alias=alias)
+            added.append(alias)
+        return added
+
     # ------------------------------------------------------------------ the Trajectory
     def check_link(self, traj, a, b, only):
         shared = set(traj.phases[a].spec.state_names) & set(traj.phases[b].spec.state_names)
