@@ -261,7 +261,7 @@ class Goddard:
     name = "goddard"
     objective = "h_f_ft"
     grid_dymos = (20, 3)
-    grid_ours = (20, 3, 4)
+    grid_ours = (15, 3, 2)       # both drivers within the time of dymos's 20 x 3 (docs/dymos-examples.md)
     grid_quick = (10, 3, 4)
     # linear, not pchip: with pchip neither SLSQP nor IPOPT converged (IPOPT 500 iterations, 2.2e-4 off);
     # with linear both do
