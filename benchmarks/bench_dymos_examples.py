@@ -23,8 +23,8 @@ load; evaluation counts do not. The last line is one JSON object.
         [--drivers slsqp,ipopt] [--quick] [--derivatives exact|fd] [--grid PROBLEM=NSEG/NC/STEPS ...]
         [--interp pchip|linear] [--segments equal|free]
 
-Our segments are equal fractions of the phase, as dymos's are (equal_segments: a linear equality on the
-segment durations); --segments free leaves every segment's duration free, the platform's default, with
+Our segments are equal fractions of the phase, as dymos's are (Phase.set_segment_spacing: a linear equality
+on the segment durations); --segments free leaves every segment's duration free, the platform's default, with
 which the climb does not converge (docs/dymos-examples.md).
 """
 from __future__ import annotations
@@ -72,28 +72,18 @@ def _iterations(driver):
     return int(r.nit) if r is not None and hasattr(r, "nit") else -1
 
 
-def equal_segments(traj, phase, nseg, ref):
-    """dymos's segments are fixed fractions of the phase (its `segment_ends`, evenly spaced by default) and
-    the phase has one time variable, its duration. Here every segment's duration is a design variable; left
-    free, the n - 1 ways of moving the segment boundaries along the trajectory change the objective only
-    through the discretisation error, and neither IPOPT nor SLSQP converges on the climb
-    (docs/dymos-examples.md). The benchmark poses dymos's problem: equal segments, as a linear equality
-    constraint on the durations (mdo.transcription.timing.SegmentSpacingComp)."""
-    from mdo.transcription.timing import SegmentSpacingComp
-    if nseg < 2:
-        return
-    traj.add_subsystem(f"{phase}_segment_spacing", SegmentSpacingComp(num_segments=nseg))
-    traj.connect(f"{phase}.design.t_duration", f"{phase}_segment_spacing.t_duration")
-    traj.add_constraint(f"{phase}_segment_spacing.spacing", equals=0.0, ref=ref, linear=True)
-
-
 def _duration_bounds(ph, nseg, bounds, ref, segments):
-    """dymos's duration_bounds (s) and duration_ref. With equal segments they are each segment's bounds
-    divided by n (the same set; a constraint on the sum as well would be the same rows twice). With free
+    """dymos's duration_bounds (s) and duration_ref. dymos's segments are fixed fractions of the phase (its
+    segment_ends, evenly spaced by default) and the phase has one time variable, its duration; here every
+    segment's duration is a design variable, and left free the n - 1 ways of moving the segment boundaries
+    change the objective only through the discretisation error (neither IPOPT nor SLSQP converges on the
+    climb, docs/dymos-examples.md). So the benchmark poses dymos's problem: Phase.set_segment_spacing("equal").
+    With equal segments the duration bounds are each segment's bounds divided by n (the same set; a constraint on the sum as well would be the same rows twice). With free
     segments: the sum's bounds (set_time_options), each segment within (0, upper]."""
     lo, hi = bounds
     if segments == "equal":
         ph.set_segment_duration_bounds(lo / nseg, hi / nseg, ref=ref / nseg)
+        ph.set_segment_spacing("equal")
     else:
         ph.set_time_options(duration_bounds=bounds, duration_ref=ref)
         ph.set_segment_duration_bounds(lo / nseg / 10.0, hi, ref=ref / nseg)
@@ -180,8 +170,6 @@ class MinTimeClimb:
         # dymos's ref is 1 s; here the objective is scaled like the duration (ref 100 s)
         ph.add_objective("time", loc="final", ref=self.objective_ref)
         traj.add_phase("phase0", ph)
-        if segments == "equal":
-            equal_segments(traj, "phase0", nseg, 100.0 / nseg)
         p = om.Problem(model=traj, reports=False)
         p.driver = driver
         p.setup()
@@ -245,8 +233,6 @@ class Brachistochrone:
         ph.add_boundary_constraint("y", loc="final", equals=5.0, ref=10.0)
         ph.add_objective("time", loc="final", scaler=10)
         traj.add_phase("phase0", ph)
-        if segments == "equal":
-            equal_segments(traj, "phase0", nseg, 1.0 / nseg)
         p = om.Problem(model=traj, reports=False)
         p.driver = driver
         p.setup()
@@ -313,8 +299,6 @@ class Goddard:
         traj.add_phase("phase0", ph)
         # dymos's add_objective("h", scaler=-1) maximises h; Phase.add_objective takes positive scalers only
         traj.set_objective("phase0", "h", loc="final", scale=-1.0)
-        if segments == "equal":
-            equal_segments(traj, "phase0", nseg, 100.0 / nseg)
         p = om.Problem(model=traj, reports=False)
         p.driver = driver
         p.setup()

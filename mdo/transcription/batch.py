@@ -33,7 +33,8 @@ import logging
 
 import numpy as np
 
-from mdo.transcription.formulas import control_jumps, link_residual, objective, path_times, unflown_time
+from mdo.transcription.formulas import (control_jumps, link_residual, objective, path_times, segment_spacing,
+                                        unflown_time)
 from mdo.transcription.timing import phase_times
 from mdo.transcription.validity import impossible_candidates
 
@@ -179,6 +180,8 @@ class BatchEvaluator:
             for k, pk in enumerate(N.peaks):
                 out[f"{pn}.propagate.{pk.output}"] = PK[:, k].transpose(2, 0, 1).reshape(n, -1)
             out[f"{pn}.design.t_duration"] = DT
+            if spec.segment_fractions is not None and nseg > 1:  # set_segment_spacing
+                out[f"{pn}.segment_spacing.spacing"] = segment_spacing(DT, spec.segment_fractions)
             if ph.time_comp:  # set_time_options: the phase's duration and final time (timing.py)
                 if ph.is_first:
                     out[f"{pn}.design.t_initial"] = t_init.reshape(n, 1)

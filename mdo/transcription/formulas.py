@@ -50,3 +50,10 @@ def unflown_time(flown, dt):
     """The time of each segment not flown (the lane left the model's domain): (1 - fraction flown)
     * duration."""
     return (1.0 - flown) * dt
+
+
+def segment_spacing(durations, fractions):
+    """Fixed segment spacing (dymos's segment_ends): durations (..., n), fractions f (n, summing to 1) ->
+    (..., n - 1), n (f_0 t_{k+1} - f_{k+1} t_0), zero when every segment is its fraction of the phase."""
+    f = np.asarray(fractions, dtype=float)
+    return (f[0] * durations[..., 1:] - f[1:] * durations[..., :1]) * f.size

@@ -98,7 +98,7 @@ def set_linear_guess(prob, traj, phase: str, duration: float, states: dict, cont
                      duration_units: str = "s", prefix=None) -> None:
     """A dymos-style linear first guess of one phase, set into `prob`: the state and control values at the
     phase's two ends, interpolated linearly in time (what dymos's `set_state_val(name, [v0, v1])` does at its
-    nodes), and equal segment durations summing to `duration`.
+    nodes), and segment durations summing to `duration`, equal or as set_segment_spacing shares them.
 
     states / controls: {name: ((v0, v1), units)}, units those of the numbers given (None: the variable's own).
     Multiple shooting takes each segment's initial state from the line; single shooting flies from the
@@ -113,14 +113,21 @@ def set_linear_guess(prob, traj, phase: str, duration: float, states: dict, cont
     for name in list(states) + list(controls or {}):
         if name not in known and name not in {c.name for c in spec.controls}:
             raise InputError(f"phase {phase!r} has no state or control {name!r}", key=f"{phase}.{name}")
-    f_seg = np.arange(n) / n  # each segment's start, as a fraction of the phase
-    f_node = (np.arange(n)[:, None] + cgl_nodes(spec.num_control_nodes)[None, :]) / n
+    if spec.segment_fractions is None:  # equal segments
+        f_seg = np.arange(n) / n  # each segment's start, as a fraction of the phase
+        f_node = (np.arange(n)[:, None] + cgl_nodes(spec.num_control_nodes)[None, :]) / n
+        dts = np.full(n, duration / n)
+    else:
+        share = np.asarray(spec.segment_fractions)
+        f_seg = np.cumsum(share) - share
+        f_node = f_seg[:, None] + share[:, None] * cgl_nodes(spec.num_control_nodes)[None, :]
+        dts = duration * share
     ph = traj.phases[phase]
     for name, ((a, b), units) in states.items():
         ph.transcription.set_line_states(prob, _prefix(traj, prefix), phase, ph, name, a, b, f_seg, units)
     for name, ((a, b), units) in (controls or {}).items():
         prob.set_val(pre + f"design.controls:{name}", a + (b - a) * f_node, units=units)
-    prob.set_val(pre + "design.t_duration", np.full(n, duration / n), units=duration_units)
+    prob.set_val(pre + "design.t_duration", dts, units=duration_units)
 
 
 def _prefix(traj, prefix):

@@ -16,7 +16,7 @@ from mdo.transcription.components import ContinuityComp, PropagationComp
 from mdo.transcription.numerics import PhaseNumerics
 from mdo.transcription.spec import (BoundaryConstraint, ControlSpec, ParamSpec, PathConstraint,
                                     PhaseSpec, StateSpec)
-from mdo.transcription.timing import PhaseTimeComp, time_options
+from mdo.transcription.timing import PhaseTimeComp, SegmentSpacingComp, segment_fractions, time_options
 from mdo.transcription.transcriptions import MultipleShooting, as_transcription
 
 _GRID_DEFAULTS = dict(num_segments=4, num_control_nodes=3, steps_per_segment=10, method="bs3")
@@ -144,6 +144,16 @@ class Phase(om.Group):
             raise InputError(f"segment duration bounds inconsistent: {lower} > {upper}", key="duration")
         u = self.user_spec
         u.duration_lower, u.duration_upper, u.duration_ref = lower, upper, ref
+        self._numerics = None
+
+    def set_segment_spacing(self, fractions="equal"):
+        """Segments as fixed shares of the phase, as dymos's segment_ends fix them: 'equal', or one positive
+        number per segment (normalised); None: every segment's duration free (the default). A linear
+        equality on the segment durations, which stay the design variables. Free durations leave n - 1
+        nearly flat directions (moving the segment boundaries changes the objective only through the
+        discretisation error), along which quasi-Newton solvers can stall (docs/dymos-examples.md)."""
+        self.user_spec.segment_fractions = None if fractions is None else tuple(
+            segment_fractions(fractions, self.user_spec.num_segments))
         self._numerics = None
 
     def set_duration_bounds(self, lower=None, upper=None, ref=1.0):
@@ -336,9 +346,17 @@ class Phase(om.Group):
             self.add_design_var(name, lower=lower, upper=upper, ref=ref, indices=indices)
 
     def _add_time_terms(self):
-        """set_time_options: the duration constraint; a first phase's free initial time. (A linked
-        phase's initial time is the previous phase's final time: the Trajectory constrains that.)"""
-        o = self.spec.time_options
+        """set_segment_spacing's equality; set_time_options: the duration constraint, a first phase's free
+        initial time. (A linked phase's initial time is the previous phase's final time: the Trajectory
+        constrains that.)"""
+        spec = self.spec
+        if spec.segment_fractions is not None and spec.num_segments > 1:
+            self.add_subsystem("segment_spacing", SegmentSpacingComp(num_segments=spec.num_segments,
+                                                                     fractions=spec.segment_fractions))
+            self.connect("design.t_duration", "segment_spacing.t_duration")
+            self.add_constraint("segment_spacing.spacing", equals=0.0, ref=spec.duration_ref, linear=True,
+                                alias=f"{self.pathname}.segment_spacing")
+        o = spec.time_options
         if o is None:
             return
         if o.constrains_duration:

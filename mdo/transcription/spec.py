@@ -244,6 +244,7 @@ class PhaseSpec:
     dense_samples_per_step: int = 4
     initial_time: float = 0.0  # s: the ODE's 'time' input is this plus 'time_phase'
     time_options: TimeOptions | None = None  # set_time_options; None: the segment durations only
+    segment_fractions: tuple | None = None  # set_segment_spacing: each segment's fixed share; None: free
     states: list[StateSpec] = field(default_factory=list)
     controls: list[ControlSpec] = field(default_factory=list)
     params: list[ParamSpec] = field(default_factory=list)

@@ -12,6 +12,7 @@ import numpy as np
 import openmdao.api as om
 
 from mdo.errors import InputError
+from mdo.transcription.formulas import segment_spacing
 from mdo.transcription.spec import TimeOptions
 
 
@@ -125,10 +126,7 @@ class SegmentSpacingComp(om.ExplicitComponent):
     def setup(self):
         n = self.options["num_segments"]
         f = self.options["fractions"]
-        f = np.ones(n) if f is None else np.asarray(f, dtype=float)
-        if f.shape != (n,) or not np.all(f > 0):
-            raise ValueError(f"SegmentSpacingComp: fractions must be {n} positive numbers, got {f!r}")
-        self._f = f / f.sum()
+        self._f = segment_fractions(f, n)
         self.add_input("t_duration", val=1.0, shape=(n,), units="s")
         self.add_output("spacing", shape=(n - 1,), units="s", desc="f_0 t_{k+1} - f_{k+1} t_0")
         r = np.arange(n - 1)
@@ -136,5 +134,19 @@ class SegmentSpacingComp(om.ExplicitComponent):
                               val=np.r_[np.full(n - 1, self._f[0]), -self._f[1:]] * n)
 
     def compute(self, inputs, outputs):
-        t = inputs["t_duration"]
-        outputs["spacing"] = (self._f[0] * t[1:] - self._f[1:] * t[0]) * self.options["num_segments"]
+        outputs["spacing"] = segment_spacing(inputs["t_duration"], self._f)
+
+
+def segment_fractions(fractions, n) -> np.ndarray:
+    """Each of n segments' share of its phase (summing to 1): None or "equal" for 1/n each, else n positive
+    numbers (normalised)."""
+    if fractions is None or (isinstance(fractions, str) and fractions == "equal"):
+        return np.full(n, 1.0 / n)
+    try:
+        f = np.asarray(fractions, dtype=float)
+    except (TypeError, ValueError):
+        f = None
+    if f is None or f.shape != (n,) or not np.all(np.isfinite(f) & (f > 0)):
+        raise InputError(f"segment spacing: give 'equal' or {n} positive fractions (one per segment), got "
+                         f"{fractions!r}", key="segment_spacing")
+    return f / f.sum()
