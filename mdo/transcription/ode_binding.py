@@ -178,3 +178,20 @@ def _domain(ode_class, name, ode_units, units):
     def conv(v):
         return None if v is None else (v + off) * fac
     return conv(lo), conv(hi)
+
+
+def unfed_defaults(N, nn):
+    """[(promoted input, default, units)] of the ODE's inputs with several targets that OpenMDAO cannot
+    default by itself (FastODE.ambiguous) and that the phase does not feed, sized for nn nodes (a value
+    per node where the input has one)."""
+    spec = N.spec
+    fed = set(spec.state_names) | set(spec.control_names) | set(spec.param_names) | set(TIME_INPUTS)
+    amb3 = N.cache.get(3).ambiguous
+    out = []
+    for prom, (val, units) in N.cache.get(2).ambiguous.items():
+        if prom not in fed:
+            val = np.asarray(val)
+            if val.shape[:1] == (2,) and np.shape(amb3[prom][0])[:1] == (3,):  # one value per node
+                val = np.broadcast_to(val[0], (nn,) + val.shape[1:]).copy()
+            out.append((prom, val, units))
+    return out

@@ -13,7 +13,9 @@ import openmdao.api as om
 
 from mdo.errors import InputError
 from mdo.transcription.components import ContinuityComp, PropagationComp
+from mdo.transcription.deprecated import positional_state_args, warn_fix_final, warn_set_duration_bounds
 from mdo.transcription.numerics import PhaseNumerics
+from mdo.transcription.ode_binding import unfed_defaults
 from mdo.transcription.spec import (BoundaryConstraint, ControlSpec, ParamSpec, PathConstraint,
                                     PhaseSpec, StateSpec)
 from mdo.transcription.timing import PhaseTimeComp, SegmentSpacingComp, segment_fractions, time_options
@@ -97,28 +99,17 @@ class Phase(om.Group):
         variable; call add_boundary_constraint(name, loc='final', equals=...). Positional
         arguments after the name are deprecated (the old order: rate_source, lower, upper, ref,
         defect_ref, fix_initial, fix_final, final_value)."""
-        import warnings
         if args:
-            old = ("rate_source", "lower", "upper", "ref", "defect_ref", "fix_initial", "fix_final", "final_value")
-            if len(args) > len(old):
-                raise InputError(f"add_state {name!r}: too many positional arguments", key=f"states.{name}")
-            warnings.warn(f"Phase.add_state({name!r}, ...) with positional arguments after the name is "
-                          f"deprecated; pass them by keyword: add_state({name!r}, "
-                          + ", ".join(f"{k}=..." for k in old[:len(args)]) + ")", DeprecationWarning, stacklevel=2)
-            vals = dict(zip(old, args))
-            rate_source = vals.get("rate_source", rate_source)
-            lower, upper = vals.get("lower", lower), vals.get("upper", upper)
-            ref, defect_ref = vals.get("ref", ref), vals.get("defect_ref", defect_ref)
-            fix_initial, fix_final = vals.get("fix_initial", fix_initial), vals.get("fix_final", fix_final)
-            final_value = vals.get("final_value", final_value)
+            given = dict(rate_source=rate_source, lower=lower, upper=upper, ref=ref, defect_ref=defect_ref,
+                         fix_initial=fix_initial, fix_final=fix_final, final_value=final_value)
+            rate_source, lower, upper, ref, defect_ref, fix_initial, fix_final, final_value = \
+                positional_state_args(name, args, given).values()
         if name in self.user_spec.state_names:
             raise InputError(f"state {name!r} added twice", key=f"states.{name}")
         if fix_final and final_value is None:
             raise InputError(f"state {name!r}: fix_final needs final_value", key=f"states.{name}")
         if fix_final:
-            warnings.warn(f"add_state({name!r}, fix_final=True, final_value=...) is deprecated (in dymos "
-                          f"fix_final means a fixed design variable); call add_boundary_constraint({name!r}, "
-                          f"loc='final', equals=...)", DeprecationWarning, stacklevel=2)
+            warn_fix_final(name)
         self.user_spec.states.append(StateSpec(name, rate_source, lower, upper, ref, defect_ref, fix_initial,
                                           fix_final, final_value, given_units=units))
         self._numerics = None
@@ -158,10 +149,7 @@ class Phase(om.Group):
 
     def set_duration_bounds(self, lower=None, upper=None, ref=1.0):
         """Deprecated: set_segment_duration_bounds (it bounds each segment, not the phase)."""
-        import warnings
-        warnings.warn("Phase.set_duration_bounds is deprecated: it bounds each segment's duration; call "
-                      "Phase.set_segment_duration_bounds(lower, upper, ref) (the phase's total duration: "
-                      "Phase.set_time_options(duration_bounds=...))", DeprecationWarning, stacklevel=2)
+        warn_set_duration_bounds()
         self.set_segment_duration_bounds(lower, upper, ref)
 
     def set_time_options(self, fix_initial=None, initial_val=None, initial_bounds=None, initial_ref=None,
@@ -311,16 +299,8 @@ class Phase(om.Group):
         self.connect("design.t_duration", "propagate.t_duration")
         for name, _, _ in N.time_inputs:
             self.connect(f"propagate.path:{name}", f"ode.{name}")
-        # inputs of several targets that OpenMDAO cannot default by itself (FastODE.ambiguous) and
-        # that nothing here connects
-        fed = set(spec.state_names) | set(spec.control_names) | set(spec.param_names) | {"time", "time_phase"}
-        amb3 = N.cache.get(3).ambiguous
-        for prom, (val, units) in N.cache.get(2).ambiguous.items():
-            if prom not in fed:
-                val = np.asarray(val)
-                if val.shape[:1] == (2,) and np.shape(amb3[prom][0])[:1] == (3,):  # one value per node
-                    val = np.broadcast_to(val[0], (nn,) + val.shape[1:]).copy()
-                self.set_input_defaults(f"ode.{prom}", val=val, units=units)
+        for prom, val, units in unfed_defaults(N, nn):
+            self.set_input_defaults(f"ode.{prom}", val=val, units=units)
         for s in spec.states:
             if s.in_ode:
                 self.connect(f"propagate.path:states:{s.name}", f"ode.{s.name}")
