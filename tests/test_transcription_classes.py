@@ -122,3 +122,33 @@ def test_the_resolved_phase_is_a_copy_and_the_users_spec_stays_as_given():
     ph.add_path_constraint("check", upper=100.0)
     assert ph.spec is ph.user_spec
     assert next(s for s in ph.numerics.spec.states if s.name == "v").upper == pytest.approx(30.0 * 0.3048)
+
+
+def test_an_interval_path_constraint_on_a_dotted_ode_output():
+    """An ODE output that is not promoted ('b.check', as dymos's 'aero.mach'): its interval peak is an
+    output named without the dot, and the constraint holds between the path points."""
+    class Nested(om.Group):
+        def initialize(self):
+            self.options.declare("num_nodes", types=int)
+
+        def setup(self):
+            self.add_subsystem("b", BrachistochroneODE(num_nodes=self.options["num_nodes"]), promotes_inputs=["*"])
+
+    traj = Trajectory()
+    ph = Phase(Nested, num_segments=2, num_control_nodes=3, steps_per_segment=4, method="rk4", num_path_points=3)
+    for s in ("x", "y", "v"):
+        ph.add_state(s, fix_initial=True, ref=10)
+    ph.add_control("theta", lower=0.01, upper=3.1)
+    ph.add_parameter("g", 9.80665, units="m/s**2")
+    ph.add_path_constraint("b.check", upper=100.0, enforce="intervals")
+    traj.add_phase("p0", ph)
+    traj.set_objective(time_weight=1.0)
+    p = om.Problem(model=traj, reports=False)
+    p.setup()
+    p.set_val("p0.design.controls:theta", np.full((2, 3), 1.0))
+    p.set_val("p0.design.t_duration", [0.3, 0.3])
+    p.run_model()
+    peak = p.get_val("p0.propagate.path_max:b__check")
+    assert peak.shape == (2 * 2,)
+    assert np.all(peak >= p.get_val("p0.ode.b.check").reshape(2, 3)[:, 1:].ravel() - 1e-12)
+    assert "p0.path_max:b.check" in p.model.get_constraints()

@@ -43,12 +43,18 @@ class PeakSpec:
 
     @property
     def output(self) -> str:
-        return f"path_{self.kind}:{self.name}"
+        return peak_output(self.kind, self.name)
 
     @property
     def on_steps(self) -> bool:
         """Knots at the RK step ends with exact rates (states) rather than at the dense samples."""
         return self.source[0] == "state"
+
+
+def peak_output(kind, name) -> str:
+    """The propagation's output of a peak: path_max:<name> / path_min:<name>, a dotted ODE output's dots as
+    double underscores (an OpenMDAO variable name has none)."""
+    return f"path_{kind}:{name.replace('.', '__')}"
 
 
 def peak_specs(spec, output_meta) -> list[PeakSpec]:

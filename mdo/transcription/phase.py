@@ -16,6 +16,7 @@ from mdo.transcription.components import ContinuityComp, PropagationComp
 from mdo.transcription.deprecated import positional_state_args, warn_fix_final, warn_set_duration_bounds
 from mdo.transcription.numerics import PhaseNumerics
 from mdo.transcription.ode_binding import unfed_defaults
+from mdo.transcription.peaks import peak_output
 from mdo.transcription.spec import (BoundaryConstraint, ControlSpec, ParamSpec, PathConstraint,
                                     PhaseSpec, StateSpec)
 from mdo.transcription.timing import PhaseTimeComp, SegmentSpacingComp, segment_fractions, time_options
@@ -373,7 +374,7 @@ class Phase(om.Group):
             if pc.enforce == "intervals":
                 for kind, bound in (("max", pc.upper), ("min", pc.lower)):
                     if bound is not None:
-                        self.add_constraint(f"propagate.path_{kind}:{pc.name}", ref=pc.ref,
+                        self.add_constraint(f"propagate.{peak_output(kind, pc.name)}", ref=pc.ref,
                                             upper=bound if kind == "max" else None,
                                             lower=bound if kind == "min" else None,
                                             alias=f"{self.pathname}.path_{kind}:{pc.name}")
