@@ -89,46 +89,12 @@ def random_point(study: Study, seed: int) -> FirstGuesses:
                         time.perf_counter() - t0, {"seed": seed})
 
 
-def bound_states(traj, starts_only=()) -> list[str]:
-    """The phases' state bounds as constraints of a single-shooting Trajectory (call before setup): each
-    bounded state at every path point of every segment, or, for the states named "<phase>.<state>" in
-    `starts_only`, at the segment initial states only (the multiple-shooting NLP's own bounds; a study's
-    certification.bounds_at_segment_starts_only). The first phase's fixed initial state is left out.
-    Returns the constraint aliases, "<phase>.state_bounds:<state>".
-
-    Why (docs/paper-choices.md): in multiple shooting the state bounds of Table I bound the segment-state
-    design variables, and the certification checks them along the refined path; single shooting has no
-    state variables, so without this rule the global search's eq. 5 lacks constraints of (4), and AIDEA
-    ranks trajectories that fly through v < 0 and loop (gamma of hundreds of degrees) by their final
-    conditions alone -- the clusters of the failed runs were such trajectories."""
-    skip = set(starts_only)
-    added = []
-    for k, (pn, ph) in enumerate(traj.phases.items()):
-        spec = ph.spec
-        nseg, npath = spec.num_segments, spec.num_path_points
-        for s in spec.states:
-            lo = s.lower if s.lower is not None and np.isfinite(s.lower) else None
-            hi = s.upper if s.upper is not None and np.isfinite(s.upper) else None
-            if lo is None and hi is None:
-                continue
-            at_starts = f"{pn}.{s.name}" in skip
-            first = 1 if (k == 0 and s.fix_initial) else 0  # the fixed initial state is no constraint
-            n = nseg if at_starts else nseg * npath
-            if first >= n:
-                continue
-            src = f"{pn}.propagate.states:{s.name}" if at_starts else f"{pn}.propagate.path:states:{s.name}"
-            alias = f"{pn}.state_bounds:{s.name}"
-            traj.add_constraint(src, lower=lo, upper=hi, ref=s.ref, indices=list(range(first, n)),
-                                flat_indices=True, alias=alias)
-            added.append(alias)
-    return added
-
-
 def aidea_problem(study: Study, driver):
-    """AIDEA's problem: the study's single-shooting Trajectory with its state bounds (bound_states), `driver`
-    as its driver, set up, the study's initial state set. Returns (problem, trajectory)."""
+    """AIDEA's problem: the study's single-shooting Trajectory with its state bounds as constraints
+    (Trajectory.bound_states; why: docs/paper-choices.md, the penalty of eq. 5), `driver` as its driver,
+    set up, the study's initial state set. Returns (problem, trajectory)."""
     traj = build_trajectory(study, "single")
-    bound_states(traj, study.certification.bounds_at_segment_starts_only)
+    traj.bound_states(study.certification.bounds_at_segment_starts_only)
     prob = om.Problem(model=traj, reports=False)
     prob.driver = driver
     prob.setup()
