@@ -11,6 +11,13 @@ decreasing direction (negated), and the increasing one elsewhere: the derivative
 feasible side, which is where the optimiser can move the node (the finite-difference Jacobian
 makes the same choice with its one-sided differences).
 
+Near a tie (`near_ties`) the rule in force is of little use: with a node 1.4e-8 above its bound next
+to one on it (an optimiser's iterate on its way to the bound), the derivative of the rule in force holds
+for moves below 1.4e-8 only, and differed by 50 % from the derivative for any larger move. On the ascent
+(derivatives='exact') SLSQP stalled on such entries (300 iterations); the exact Jacobian takes its
+columns of nodes near a tie from the propagation's differences (the one-sided rule into the bounds,
+`differences.control_sides`), whose step spans the gap, and converges as the differences do.
+
 "On the bound" is up to round-off (TIE_REL of the bound's scale): an optimiser's iterate holds a
 node on its bound as 1 - 1e-15 and its neighbour as 1 - 5e-16, which would otherwise make the
 tiny secant between them decide the rule, and the derivative jump by tens of percent between two
@@ -26,6 +33,10 @@ from mdo.transcription.controls import Interpolant
 
 #: a node closer to its bound than this fraction of the bound's scale is on the bound
 TIE_REL = 1e-10
+
+#: a pchip node closer than this fraction of its control's ref to a bound, or to a neighbour near one,
+#: is near a tie (near_ties)
+NEAR_TIE_REF = 1e-3
 
 
 def _sg(v, dv, tol=0.0):
@@ -102,3 +113,29 @@ def node_tangents(interp: Interpolant, y: np.ndarray, lower=None, upper=None) ->
         dd = slope_tangents(interp._slopes, y, dy)
         vals = interp.evaluate(dy, dd)  # (B, n directions, n_eval)
     return (vals * sigma[:, :, None]).transpose(0, 2, 1)
+
+
+def near_ties(spec, layout, z, scale) -> np.ndarray:
+    """(..., nz) bool: the pchip control nodes within NEAR_TIE_REF of their control's ref (scale, as
+    z) of a bound, or of a neighbour of their segment that is (module docstring); False elsewhere and
+    for other interpolations. Ties between neighbouring nodes away from the bounds (a constant
+    control) keep the tangents of the rule the perturbed nodes take."""
+    out = np.zeros(np.shape(z), dtype=bool)
+    if spec.control_interp != "pchip":
+        return out
+    for c in spec.controls:
+        idx = layout.z[f"controls:{c.name}"][0]
+        v = z[..., idx]
+        tol = NEAR_TIE_REF * np.asarray(scale)[..., idx]
+        gap = np.full(v.shape, np.inf)
+        for b in (c.lower, c.upper):
+            if b is not None:
+                gap = np.minimum(gap, np.abs(v - float(b)))
+        at = gap < tol
+        # and a node within the same distance of a neighbour that is near a bound (a staircase onto it)
+        close = np.abs(np.diff(v, axis=-1)) < tol[..., 1:]
+        near = at.copy()
+        near[..., 1:] |= close & at[..., :-1]
+        near[..., :-1] |= close & at[..., 1:]
+        out[..., idx] = near
+    return out

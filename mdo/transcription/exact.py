@@ -17,7 +17,8 @@ import numpy as np
 
 from mdo.propagation.ode_jacobian import ODEJacobian
 from mdo.propagation.sensitivity import propagate_tangent
-from mdo.transcription.control_tangents import node_tangents
+from mdo.transcription.control_tangents import near_ties, node_tangents
+from mdo.transcription.differences import control_sides, differences, fd_steps
 from mdo.transcription.peaks import sample_slopes
 
 
@@ -190,6 +191,7 @@ class SegmentTangents:
                 K = blk.shape[2]
                 J[:, off:off + 2 * K] = blk.reshape(nseg, 2 * K, nd)
                 off += 2 * K
+        self._near_tie_columns(J, Y0, z, pvals, t0)
         J[~np.isfinite(Y0).all(axis=1)] = np.nan
         Jz = J[:, :, :nz]
         Jp = {}
@@ -220,6 +222,28 @@ class SegmentTangents:
         Y[:, yg["flown"]] = 1.0
         Y[~given] = np.nan
         return Y
+
+    def _near_tie_columns(self, J, Y0, z, pvals, t0):
+        """The columns of pchip nodes near a tie (control_tangents.near_ties) from the propagation's
+        differences, as MultipleShooting.fd_jacobian takes them (its steps and its one-sided rule into
+        the bounds), all perturbed copies in one batch; J (nseg, ny_raw, nd) raw, in place."""
+        N, L = self.N, self.L
+        scale = self.tr.scale(N)[None, :]
+        near = near_ties(N.spec, L, z, scale)
+        if not near.any():
+            return
+        seg, col = np.nonzero(near)
+        h = fd_steps(N.spec.fd_step, z, scale)
+        hk = h[seg, col]
+        Zp = z[seg].copy()
+        Zp[np.arange(seg.size), col] += hk
+        Zm = z[seg].copy()
+        Zm[np.arange(seg.size), col] -= hk
+        Y = self.tr.evaluate(N, np.concatenate([Zp, Zm]), pvals, np.concatenate([t0[seg], t0[seg]]), raw=True)
+        m = seg.size
+        side = control_sides(N.spec, L, z, h)[seg, col]
+        D = differences(Y0[seg], Y[:m, None], Y[m:, None], hk[:, None], side[:, None])
+        J[seg, :, col] = D[:, 0]
 
     def _peak_tangents(self, rec, S_rec, R, dR, h, dh, ud, dud, pvals, param_derivs, nd, nz, t0, ddt, e_t0):
         """Per peak, the tangents (B, 2, K, nd) of its knot values and slopes (peaks.py)."""
