@@ -1,6 +1,7 @@
 """Throughput of a whole AIDEA run on the ascent's single-shooting problem, against the raw batch rate.
 
-Prints, for one AIDEA run (AIDEADriver on `disciplines.ascent.build_problem("single")`):
+Prints, for one AIDEA run (AIDEADriver on the study's AIDEA problem, `mdo.study.strategies.aidea_problem`:
+the ascent in single shooting with its state bounds):
 - evaluations per second over the whole run (driver, archive, clustering, local search included);
 - the time spent inside the batch evaluator and the rest (the optimiser's own overhead);
 - the share of evaluations made by the local search and the share of finite fitness values;
@@ -43,9 +44,11 @@ def _aidea_run(evals: int, preset: str, seed: int, profile: bool) -> dict:
     from mdo.transcription.guess import set_guess
     from mdo.transcription.heuristic import heuristic_guess
 
-    prob, traj = A.build_problem("single", driver=False)
-    prob.driver = AIDEADriver(preset=preset, max_evals=evals, seed=seed, progress=False)
-    prob.setup()
+    from mdo.study.strategies import aidea_problem
+
+    # the study's own AIDEA problem: single shooting with the phases' state bounds (Trajectory.bound_states)
+    st = A.study()
+    prob, traj = aidea_problem(st, AIDEADriver(preset=preset, max_evals=evals, seed=seed, progress=False))
     # the paper's initial state (Table I) and, as the model's design point, the heuristic's
     set_guess(prob, traj, heuristic_guess(traj, A.heuristic_laws(), A.INITIAL).guess)
     prob.final_setup()
