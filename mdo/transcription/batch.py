@@ -11,7 +11,7 @@ responses, so a penalty built on them (eq. 5) is finite and orders the candidate
 
 - A trajectory that leaves the domain -- a phase's validity checks (below the ground, above the
   atmosphere model's range, no mass left) or non-finite rates -- is stopped where it leaves it
-  (numerics module docstring): it keeps its last state inside the domain, with zero rates, to
+  (mdo.transcription.validity): it keeps its last state inside the domain, with zero rates, to
   the end of that segment; the next segment and phase start from there.
 - Its responses are then the model's own at that stop: path constraints at the remaining path
   points, final conditions, linkage and the objective all read the stop state, so they are

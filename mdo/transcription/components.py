@@ -17,7 +17,7 @@ class PropagationComp(om.ExplicitComponent):
     input state (states:<s>); in single shooting segments chain from initial_states:<s> and the
     segment start states are outputs.
 
-    A lane that leaves the model's domain is stopped there (numerics module docstring): the
+    A lane that leaves the model's domain is stopped there (mdo.transcription.validity): the
     outputs stay finite, and `t_unflown` (s, per segment) is the part of each segment's duration
     not flown, 0 for a segment flown to its end: (1 - fraction flown) * duration. The fraction
     flown counts whole RK steps, piecewise constant in the inputs, so the partials are those of

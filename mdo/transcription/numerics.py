@@ -1,4 +1,4 @@
-"""Numpy-level propagation of one phase: the shared engine of both transcription modes.
+"""Numpy-level propagation of one phase: the shared engine of both transcriptions.
 
 Layouts: states (nx, B); control nodes (nu, B, nc); durations (B,). A "lane" is
 one independent trajectory of the batch: a segment, a candidate, or a
@@ -27,7 +27,8 @@ from mdo.transcription.spec import PhaseSpec
 _log = logging.getLogger(__name__)
 
 
-#: key of the derivatives w.r.t. each lane's start time in the Jp dict of ms_jacobian (time-dependent ODEs)
+#: key of the derivatives w.r.t. each lane's start time in the Jp dict of MultipleShooting.fd_jacobian
+#: (time-dependent ODEs)
 T0_KEY = "@t0"
 
 

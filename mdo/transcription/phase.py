@@ -229,7 +229,7 @@ class Phase(om.Group):
         """The model's domain: lower <= name <= upper (a state or ODE output; for example altitude
         above the ground and within the atmosphere model's range). A trajectory that leaves it is
         stopped there, in every mode: it keeps its last state inside the domain to the end of the
-        segment, and the time not flown is the output propagate.t_unflown (numerics docstring)."""
+        segment, and the time not flown is the output propagate.t_unflown (mdo.transcription.validity)."""
         self.validity.append((name, lower, upper))
 
     @property
