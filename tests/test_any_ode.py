@@ -34,20 +34,27 @@ class Push(om.ExplicitComponent):
         outputs["xdot"] = inputs["u"]
 
 
-@pytest.mark.parametrize("derivatives", ["exact", "fd"])
-def test_a_bare_component_without_parameters_is_an_ode(derivatives):
-    """Minimum time to x = 1 at |u| <= 1 from rest: T = 1."""
-    traj = Trajectory(transcription="multiple")
-    ph = Phase(Push, num_segments=2, num_control_nodes=3, steps_per_segment=4, derivatives=derivatives)
+def _min_time_push(ode, transcription, u_bounds, segment_bounds, target, derivatives="fd", val=0.0, num_segments=2):
+    """Minimum time for x' = u from x = 0 to x = target with u in u_bounds: the problem, set up."""
+    traj = Trajectory(transcription=transcription)
+    ph = Phase(ode, num_segments=num_segments, num_control_nodes=3, steps_per_segment=4, derivatives=derivatives)
     ph.add_state("x", fix_initial=True)
-    ph.add_control("u", lower=-1.0, upper=1.0, val=0.5)
-    ph.set_duration_bounds(0.05, 2.0)
-    ph.add_boundary_constraint("x", loc="final", equals=1.0)
+    ph.add_control("u", lower=u_bounds[0], upper=u_bounds[1], val=val)
+    ph.set_segment_duration_bounds(*segment_bounds)
+    ph.add_boundary_constraint("x", loc="final", equals=target)
     traj.add_phase("p", ph)
     traj.set_objective(time_weight=1.0)
     p = om.Problem(model=traj, reports=False)
     p.driver = om.ScipyOptimizeDriver(optimizer="SLSQP", tol=1e-10, disp=False)
     p.setup()
+    return p, traj
+
+
+@pytest.mark.parametrize("derivatives", ["exact", "fd"])
+def test_a_bare_component_without_parameters_is_an_ode(derivatives):
+    """Minimum time to x = 1 at |u| <= 1 from rest: T = 1."""
+    p, traj = _min_time_push(Push, "multiple", derivatives=derivatives, u_bounds=(-1.0, 1.0), val=0.5,
+                             segment_bounds=(0.05, 2.0), target=1.0)
     p.set_val("p.design.t_duration", [0.5, 0.5])
     p.set_val("p.design.states:x", [0.0, 0.25])
     p.run_driver()
@@ -407,17 +414,8 @@ class FeetAndMetres(om.ExplicitComponent):
                                                        ("single", "fd")])
 def test_a_rate_in_other_units_than_its_state_is_converted(transcription, derivatives):
     """Minimum time to x = 1000 ft at u <= 1 m/s: T = 304.8 s (1000 s if the m/s were taken as ft/s)."""
-    traj = Trajectory(transcription=transcription)
-    ph = Phase(FeetAndMetres, num_segments=2, num_control_nodes=3, steps_per_segment=4, derivatives=derivatives)
-    ph.add_state("x", fix_initial=True)
-    ph.add_control("u", lower=0.1, upper=1.0, val=0.5)
-    ph.set_segment_duration_bounds(10.0, 1000.0)
-    ph.add_boundary_constraint("x", loc="final", equals=1000.0)
-    traj.add_phase("p", ph)
-    traj.set_objective(time_weight=1.0)
-    p = om.Problem(model=traj, reports=False)
-    p.driver = om.ScipyOptimizeDriver(optimizer="SLSQP", tol=1e-10, disp=False)
-    p.setup()
+    p, traj = _min_time_push(FeetAndMetres, transcription, derivatives=derivatives, u_bounds=(0.1, 1.0), val=0.5,
+                             segment_bounds=(10.0, 1000.0), target=1000.0)
     p.set_val("p.design.t_duration", [200.0, 200.0])
     if transcription == "multiple":
         p.set_val("p.design.states:x", [0.0, 500.0])
@@ -435,17 +433,8 @@ def test_a_linear_guess_solves_the_minimum_time_push(transcription):
     """dymos's set_state_val(name, [v0, v1]) form of a start, then the NLP: T = 1 (x = 1 from rest, |u| <= 1)."""
     from mdo.errors import InputError
     from mdo.transcription.guess import set_linear_guess
-    traj = Trajectory(transcription=transcription)
-    ph = Phase(Push, num_segments=3, num_control_nodes=3, steps_per_segment=4)
-    ph.add_state("x", fix_initial=True)
-    ph.add_control("u", lower=-1.0, upper=1.0)
-    ph.set_segment_duration_bounds(0.05, 2.0)
-    ph.add_boundary_constraint("x", loc="final", equals=1.0)
-    traj.add_phase("p", ph)
-    traj.set_objective(time_weight=1.0)
-    p = om.Problem(model=traj, reports=False)
-    p.driver = om.ScipyOptimizeDriver(optimizer="SLSQP", tol=1e-10, disp=False)
-    p.setup()
+    p, traj = _min_time_push(Push, transcription, num_segments=3, u_bounds=(-1.0, 1.0), segment_bounds=(0.05, 2.0),
+                             target=1.0)
     set_linear_guess(p, traj, "p", 3.0, states={"x": ((0.0, 100.0), "cm")}, controls={"u": ((0.2, 0.6), None)})
     np.testing.assert_allclose(p.get_val("p.design.t_duration"), [1.0, 1.0, 1.0])
     if transcription == "multiple":
