@@ -81,8 +81,8 @@ class Transcription:
         return False
 
     def declare_block(self, comp, of, wrt, no, nw, shared_cols=False):
-        """Declare the partials of `of` (no values per lane) w.r.t. `wrt` (nw per lane, or nw in all
-        with shared_cols). Returns False if the pair is declared by another rule (declare_timed)."""
+        """Declare the partials of `of` (indices yo in a lane's outputs) w.r.t. `wrt` (nw per lane, or nw
+        in all with shared_cols)."""
         raise NotImplementedError
 
     def timed_chain(self, N) -> bool:

@@ -178,8 +178,9 @@ class MultipleShooting(Transcription):
         return N.time_dependent
 
     def declare_block(self, comp, of, wrt, yo, nw, shared_cols=False):
-        nseg = comp.options["numerics"].nseg
-        if wrt == "t_duration" and comp._timed:
+        N = comp.options["numerics"]
+        nseg = N.nseg
+        if wrt == "t_duration" and self.timed_chain(N):  # chained through the start times: comp._tri
             seg, r, j = (a.ravel() for a in np.meshgrid(np.arange(nseg), np.arange(yo.size), np.arange(nseg),
                                                           indexing="ij"))
             keep = j <= seg
