@@ -276,35 +276,49 @@ _RETRY = ("Inequality constraints incompatible", "Positive directional derivativ
 _QP_FAILURES = (4, 5, 6, 7, 8)
 
 
-def _slsqp_elastic(counted: _Counted, layout, x0, lower, upper, ftol, at, jacobians) -> str:
-    """SLSQP on the elastic problem: min f + sum_j w_j t_j over (x, t >= 0) with every constraint element
-    relaxed by its slack t_j (g - lower + t >= 0, upper - g + t >= 0, |g - equals| <= t).
+def _elastic_groups(layout, rows_lo, rows_hi, rows_eq):
+    """One slack per constraint and side: the slack index of each relaxed row (lower, upper, equality), the
+    number of slacks and their weights (the largest weight among their rows)."""
+    owner = np.empty(layout.size, dtype=int)
+    for k, sl in enumerate(layout.slices):
+        owner[sl] = k
+    keys, index = {}, []
+    for side, rows in (("lo", rows_lo), ("hi", rows_hi), ("eq", rows_eq)):
+        index.append(np.array([keys.setdefault((int(owner[j]), side), len(keys)) for j in rows], dtype=int))
+    w = np.zeros(len(keys))
+    for rows, idx in zip((rows_lo, rows_hi, rows_eq), index):
+        np.maximum.at(w, idx, layout.weights[rows])
+    return index, len(keys), w
 
-    Always feasible (t = the violations), smooth, and its minimum over t is eq. 5's L1 penalty, so it
-    minimises the penalty with the gradient information of the constraints: the elastic mode of SQP
-    codes (as in SNOPT) for starts where the linearised constraints cannot be met. The slacks' derivatives
-    are exact; the stencil is over x alone, so it costs what the plain problem's does.
+
+def _slsqp_elastic(counted: _Counted, layout, x0, lower, upper, ftol, at, jacobians) -> str:
+    """SLSQP on the elastic problem: min f + sum_k w_k t_k over (x, t >= 0), where every element of
+    constraint k on one side is relaxed by the same slack t_k (g - lower + t_k >= 0, upper - g + t_k >= 0,
+    |g - equals| <= t_k).
+
+    Always feasible (t_k = the worst violation of its rows), smooth, and an exact penalty like eq. 5's L1
+    sum (the same feasible minima; per constraint the worst element is charged instead of the sum), so it
+    minimises the violations with the gradient information of the constraints: the elastic mode of SQP
+    codes (as in SNOPT) for starts where the linearised constraints cannot be met. One slack per
+    constraint rather than per element: a path constraint has one element per path point, and with a
+    slack each the ascent's ~400 rows made SLSQP's dense subproblem (cubic in the variables) the largest
+    cost of an AIDEA run. The slacks' derivatives are exact; the stencil is over x alone, so it costs what
+    the plain problem's does. The best point is still judged by eq. 5.
 
     The control-continuity equalities (the layout's w_alpha rows: control jumps and control links) stay
     hard, as SNOPT keeps linear constraints out of its elastic mode: they are linear in the control nodes
-    and can be met inside the bounds (where the bounds of linked controls overlap). Relaxed, the search trades them for the other violations
-    (a 25 deg jump in alpha for a few m/s of final speed on the ascent) and ends far from any feasible
-    point.
+    and can be met inside the bounds (where the bounds of linked controls overlap). Relaxed, the search
+    trades them for the other violations (a 25 deg jump in alpha for a few m/s of final speed on the
+    ascent) and ends far from any feasible point.
     """
-    d = x0.size
     eq = layout.is_equality
-    hard = eq & layout.continuity
-    hard_r = np.flatnonzero(hard)
-    rows = np.flatnonzero((eq | np.isfinite(layout.lower) | np.isfinite(layout.upper)) & ~hard)
-    m = rows.size
-    w = layout.weights[rows]
-    lo_r = rows[~eq[rows] & np.isfinite(layout.lower[rows])]
-    hi_r = rows[~eq[rows] & np.isfinite(layout.upper[rows])]
-    eq_r = rows[eq[rows]]
-    pos = {int(j): k for k, j in enumerate(rows)}  # element -> its slack
-    slack_lo = np.array([pos[int(j)] for j in lo_r], dtype=int)
-    slack_hi = np.array([pos[int(j)] for j in hi_r], dtype=int)
-    slack_eq = np.array([pos[int(j)] for j in eq_r], dtype=int)
+    hard_r = np.flatnonzero(eq & layout.continuity)
+    soft = ~(eq & layout.continuity)
+    lo_r = np.flatnonzero(soft & ~eq & np.isfinite(layout.lower))
+    hi_r = np.flatnonzero(soft & ~eq & np.isfinite(layout.upper))
+    eq_r = np.flatnonzero(soft & eq)
+    (slack_lo, slack_hi, slack_eq), m, w = _elastic_groups(layout, lo_r, hi_r, eq_r)
+    d = x0.size
 
     def split(z):
         return z[:d], z[d:]
@@ -347,8 +361,11 @@ def _slsqp_elastic(counted: _Counted, layout, x0, lower, upper, ftol, at, jacobi
         return k * np.concatenate([jacobians(x)["df"], w])
 
     p = at(x0)
-    t0 = layout.violations(p["shown_g"][None, :])[0][rows]
-    t0 = np.where(np.isfinite(t0), t0, 0.0)
+    viol = layout.violations(p["shown_g"][None, :])[0]
+    viol = np.where(np.isfinite(viol), viol, 0.0)
+    t0 = np.zeros(m)
+    for rows, idx in ((lo_r, slack_lo), (hi_r, slack_hi), (eq_r, slack_eq)):
+        np.maximum.at(t0, idx, viol[rows])
     bounds = list(zip(lower, upper)) + [(0.0, None)] * m
     res = minimize(fun, np.concatenate([x0, t0]), jac=grad, method="SLSQP", bounds=bounds,
                    constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}] +
