@@ -2,7 +2,8 @@
 
 Prints, for one AIDEA run (AIDEADriver on the study's AIDEA problem, `mdo.study.strategies.aidea_problem`:
 the ascent in single shooting with its state bounds):
-- evaluations per second over the whole run (driver, archive, clustering, local search included);
+- its wall and CPU time, and evaluations per second over the whole run (driver, archive, clustering,
+  local search included);
 - the time spent inside the batch evaluator and the rest (the optimiser's own overhead);
 - the share of evaluations made by the local search and the share of finite fitness values;
 and, measured in the same process, bench_propagation's `traj_per_s_batch20` (single-shooting
@@ -72,9 +73,9 @@ def _aidea_run(evals: int, preset: str, seed: int, profile: bool) -> dict:
 
         prof = cProfile.Profile()
         prof.enable()
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     prob.run_driver()
-    wall = time.perf_counter() - t
+    wall, cpu = time.perf_counter() - t, time.process_time() - c
     if prof is not None:
         import pstats
 
@@ -82,7 +83,7 @@ def _aidea_run(evals: int, preset: str, seed: int, profile: bool) -> dict:
         pstats.Stats(prof, stream=sys.stderr).sort_stats("tottime").print_stats(25)
     res = prob.driver.aidea_result
     prob.cleanup()
-    return dict(nfev=res.nfev, wall_s=wall, eval_s=inside["s"], calls=inside["calls"], rows=inside["rows"],
+    return dict(nfev=res.nfev, wall_s=wall, cpu_s=cpu, eval_s=inside["s"], calls=inside["calls"], rows=inside["rows"],
                 finite=inside["finite"], ls_evals=res.local_search_evals, n_ls=res.n_local_searches,
                 best=res.fun, n_dim=int(res.x.size), clusters=len(res.clusters))
 
@@ -106,6 +107,7 @@ def main(argv=None):
     figs = {
         "preset": args.preset, "evals": r["nfev"], "n_design_vars": r["n_dim"],
         "run_wall_s": round(r["wall_s"], 2),
+        "run_cpu_s": round(r["cpu_s"], 2),
         "run_evals_per_s": round(run_rate, 1),
         "batch_evaluator_s": round(r["eval_s"], 2),
         "batch_evaluator_evals_per_s": round(eval_rate, 1),
@@ -120,7 +122,7 @@ def main(argv=None):
         "ratio_batch20_over_run": round(raw / run_rate, 3),
     }
     print(f"AIDEA ({args.preset}) on the ascent, {r['n_dim']} design variables, {r['nfev']} evaluations: "
-          f"{r['wall_s']:.1f} s, {run_rate:.0f} evaluations/s over the whole run")
+          f"{r['wall_s']:.1f} s ({r['cpu_s']:.1f} s of CPU), {run_rate:.0f} evaluations/s over the whole run")
     print(f"  inside the batch evaluator: {r['eval_s']:.1f} s ({eval_rate:.0f} evaluations/s, mean batch "
           f"{figs['mean_batch_size_evals']}); optimiser overhead {overhead:.2f} s "
           f"({figs['optimiser_overhead_pct']:.1f} %)")
