@@ -26,6 +26,7 @@ from openmdao.utils.units import unit_conversion
 from mdo.errors import InputError
 from mdo.propagation import openmdao_adapter as omi
 from mdo.propagation.rhs_kernels import build_fused_kernel, build_generic_kernel
+from mdo.propagation.table_kernels import fast_methods
 
 _log = logging.getLogger(__name__)
 
@@ -62,7 +63,10 @@ class Pull(NamedTuple):
 
 
 class _Step:
-    __slots__ = ("comp", "inputs", "outputs", "pulls", "vector_mode")
+    """One component of the ODE: its inputs and outputs as plain dicts, where its inputs come from, and
+    the compute and compute_partials to call on them (the component's own, or a batched equivalent from
+    `mdo.propagation.table_kernels` giving the same results)."""
+    __slots__ = ("comp", "inputs", "outputs", "pulls", "vector_mode", "compute", "compute_partials")
 
     def __init__(self, comp, inputs, outputs, vector_mode):
         self.comp = comp
@@ -70,6 +74,8 @@ class _Step:
         self.outputs = outputs
         self.pulls: list[Pull] = []
         self.vector_mode = vector_mode
+        fast = None if vector_mode else fast_methods(comp)
+        self.compute, self.compute_partials = fast or (comp.compute, getattr(comp, "compute_partials", None))
 
 
 def _needs_vectors(comp) -> bool:
@@ -219,7 +225,7 @@ class FastODE:
             other = tuple(tuple(p) for p in st.pulls  # exact tuples: the loop below unpacks them
                           if not (p.index is None and p.factor == 1.0 and p.offset == 0.0))
             plan.append((st, st.inputs, st.outputs, plain, other,
-                         None if st.vector_mode else st.comp.compute))
+                         None if st.vector_mode else st.compute))
         self._eval_plan = tuple(plan)
         return self._eval_plan
 

@@ -176,7 +176,7 @@ class ODEJacobian:
             simple = (vo.dynamic and vo.m == 1 and vi.m == 1 and len(groups) == 1
                       and groups[0][2] is None and groups[0][3] is None)
             pairs.append(((id(st.outputs), of), (id(st.inputs), wrt), (of, wrt), vo, groups, simple))
-        compute_partials = None if isinstance(comp, om.ExecComp) else comp.compute_partials
+        compute_partials = None if isinstance(comp, om.ExecComp) else st.compute_partials
         if compute_partials is None and pairs:
             raise InputError(f"{comp.pathname} is an ExecComp: its partials need OpenMDAO's vectors; "
                              "use derivatives='fd' for this phase", key=comp.pathname)

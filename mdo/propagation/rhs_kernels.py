@@ -205,7 +205,7 @@ def _emit_plain_step(b, py, i, views):
     if st.vector_mode:
         py.append(f"    {b.ref(b.fast._compute_with_vectors, 'c')}({b.ref(st, 's')})")
     else:
-        py.append(f"    {b.ref(st.comp.compute, 'c')}({ins}, {b.ref(st.outputs, 'd')})")
+        py.append(f"    {b.ref(st.compute, 'c')}({ins}, {b.ref(st.outputs, 'd')})")
 
 
 def _compile_run(b, idx, pks, buf_row, views, rates_done):
