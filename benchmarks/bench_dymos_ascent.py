@@ -28,14 +28,17 @@ printed). An untimed warm-up (compiled kernels, dymos's first set-up) comes firs
 
 Rows: the platform (multiple shooting 2+4, the study's SLSQP `BackoffScipyDriver`, and `IpoptDriver`), dymos
 Radau (order 3) on each grid of --grids (default 10+10 and 20+20 segments) with `IpoptDriver`, and with
---slsqp also with `om.ScipyOptimizeDriver` (SLSQP). Every driver has total colouring. Printed per row:
-converged, iterations, model and derivative evaluations, wall time (set-up + guess + solve; the solve alone
-in brackets), m_p and its difference from the platform's IPOPT answer, dymos's final-condition errors, and
-the wall-time ratio dymos / ours. A row that does not converge says so and why (the driver's status). The
-last line is one JSON object. Times vary with the machine's load; iteration counts do not.
+--slsqp GRIDS also with `om.ScipyOptimizeDriver` (SLSQP with the study's tol and maxiter, as ours) on those
+grids. Every driver has total colouring; every IPOPT has the same tol. Printed per row: converged, iterations,
+model and derivative evaluations, wall time (set-up + guess + solve; the solve alone in brackets), m_p and its
+difference from the platform's IPOPT answer, the wall-time ratios to the platform's IPOPT and SLSQP rows;
+for dymos also its final-condition errors, the largest phase-1 speed at its nodes, and its answer flown by
+its own simulate() (DOP853, rtol 1e-9; untimed; --no-simulate skips it): m_p and final-condition errors.
+A row that does not converge says so and why (the driver's status). The last line is one JSON object.
+Times vary with the machine's load; iteration and evaluation counts do not.
 
-    python benchmarks/bench_dymos_ascent.py [--grids 10+10,20+20] [--slsqp] [--tol 1e-6] [--max-iter 500]
-                                            [--print-level 0] [--no-ours] [--no-warmup] [--order 3]
+    python benchmarks/bench_dymos_ascent.py [--grids 10+10,20+20] [--slsqp 10+10] [--tol 1e-6] [--max-iter 500]
+                                            [--print-level 0] [--no-ours] [--no-warmup] [--no-simulate] [--order 3]
 """
 from __future__ import annotations
 
@@ -172,13 +175,31 @@ def _iterations(driver):
     return int(r.nit) if r is not None and hasattr(r, "nit") else -1
 
 
-def dymos_row(st, hist, grid, order, kind, tol, max_iter, print_level, heuristic_s):
+def dymos_flown(st, p):
+    """dymos's answer flown by its own simulate() (solve_ivp DOP853, rtol 1e-9; each phase from its own initial
+    state, the controls interpolated): {"m_p_kg", "final_errors": {name: error}, "s"} or {"error": message}."""
+    t0 = time.perf_counter()
+    last = list(st.phases)[-1]
+    obj = st.objective
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            sim = p.model.traj.simulate(method="DOP853", rtol=1e-9, atol=1e-6, times_per_seg=None)
+        m_f = float(sim.get_val(f"traj.{last}.timeseries.m", units="kg")[-1, 0])
+        final = {bc.name: float(sim.get_val(f"traj.{last}.timeseries.{bc.name}", units=bc.units)[-1, 0]) - bc.equals
+                 for bc in st.phases[last].boundary_constraints if bc.equals is not None}
+        sim.cleanup()
+    except Exception as exc:  # a failed check is a figure too
+        return {"error": f"{type(exc).__name__}: {exc}"[:300], "s": time.perf_counter() - t0}
+    return {"m_p_kg": float(obj.offset + obj.scale * m_f), "final_errors": final, "s": time.perf_counter() - t0}
+
+
+def dymos_row(st, hist, grid, order, kind, tol, max_iter, print_level, heuristic_s, fly=True):
     from mdo.optimize.ipopt import IpoptDriver
 
     if kind == "ipopt":
         driver = IpoptDriver(tol=tol, max_iter=max_iter, print_level=print_level)
-    else:
-        driver = om.ScipyOptimizeDriver(optimizer="SLSQP", tol=tol, maxiter=max_iter, disp=False)
+    else:  # the study's SLSQP settings, as the platform's own SLSQP row has them
+        driver = om.ScipyOptimizeDriver(optimizer="SLSQP", tol=st.nlp.tol, maxiter=st.nlp.maxiter, disp=False)
     driver.declare_coloring(show_summary=False, show_sparsity=False)
     t0 = time.perf_counter()
     p = dymos_problem(st, hist, grid, order, driver)
@@ -207,6 +228,8 @@ def dymos_row(st, hist, grid, order, kind, tol, max_iter, print_level, heuristic
            "wall_s": heuristic_s + (t2 - t0), "solve_s": t2 - t1, "m_p_kg": float(obj.offset + obj.scale * m_f),
            "final_errors": final, "phase1_v_max_m_s": float(v1.max()), "n_design_vars": n_dv,
            "n_constraints": n_con, "failed_trials": int(getattr(driver, "failed_evaluations", 0))}
+    if fly:
+        out["flown"] = dymos_flown(st, p)
     p.cleanup()
     return out
 
@@ -266,11 +289,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grids", default="10+10,20+20", help="dymos Radau segments per phase, comma-separated")
     ap.add_argument("--order", type=int, default=3, help="Radau order (default 3)")
-    ap.add_argument("--slsqp", action="store_true", help="dymos with om.ScipyOptimizeDriver (SLSQP) as well")
+    ap.add_argument("--slsqp", default="", metavar="GRIDS",
+                    help="dymos with om.ScipyOptimizeDriver (SLSQP) as well on these grids (e.g. 10+10; slow: "
+                         "minutes on 10+10, far longer on 20+20)")
     ap.add_argument("--tol", type=float, default=1e-6, help="IPOPT's tol for every IPOPT row (default 1e-6)")
     ap.add_argument("--max-iter", type=int, default=500)
     ap.add_argument("--print-level", type=int, default=0)
     ap.add_argument("--no-ours", action="store_true", help="dymos rows only (no ratios)")
+    ap.add_argument("--no-simulate", action="store_true",
+                    help="do not fly dymos's answers with its simulate() (DOP853, rtol 1e-9; untimed)")
     ap.add_argument("--no-warmup", action="store_true",
                     help="no untimed warm-up (compiled kernels, dymos's first set-up) before the timed rows")
     args = ap.parse_args(argv)
@@ -279,6 +306,9 @@ def main(argv=None) -> int:
     import dymos
 
     grids = [_grid(g) for g in filter(None, args.grids.split(","))]
+    slsqp_grids = [_grid(g) for g in filter(None, args.slsqp.split(","))]
+    n_ipopt = len(grids)
+    grids += [g for g in slsqp_grids if g not in grids]
     if not args.no_warmup:
         warm_up()
     st, guess, hist, heuristic_s, history_s = heuristic_start()
@@ -289,8 +319,9 @@ def main(argv=None) -> int:
                                                      heuristic_s)))
             print(rows[-1][0], rows[-1][1], flush=True)
     for grid in grids:
-        for kind in ("ipopt",) + (("slsqp",) if args.slsqp else ()):
-            r = dymos_row(st, hist, grid, args.order, kind, args.tol, args.max_iter, args.print_level, heuristic_s)
+        for kind in (("ipopt",) if grid in grids[:n_ipopt] else ()) + (("slsqp",) if grid in slsqp_grids else ()):
+            r = dymos_row(st, hist, grid, args.order, kind, args.tol, args.max_iter, args.print_level, heuristic_s,
+                          fly=not args.no_simulate)
             rows.append((f"dymos {grid[0]}+{grid[1]} {kind}", r))
             print(rows[-1][0], r, flush=True)
 
@@ -330,10 +361,25 @@ def main(argv=None) -> int:
                 unit = {"h": "m", "v": "m_s", "gamma": "rad"}.get(name, "si")
                 figures[f"{key}_final_error_{name}_{unit}"] = float(f"{err:.3e}")
             figures[f"{key}_phase1_v_max_m_s"] = round(r["phase1_v_max_m_s"], 3)
+        fl = r.get("flown")
+        if fl and "error" not in fl:
+            figures[f"{key}_simulated_m_p_kg"] = round(fl["m_p_kg"], 1)
+            for name, err in fl["final_errors"].items():
+                unit = {"h": "m", "v": "m_s", "gamma": "rad"}.get(name, "si")
+                figures[f"{key}_simulated_final_error_{name}_{unit}"] = float(f"{err:.3e}")
+        elif fl:
+            figures[f"{key}_simulated_error"] = fl["error"]
     for label, r in rows:
         if "final_errors" in r:
             errs = ", ".join(f"{k} {v:+.3g}" for k, v in r["final_errors"].items())
             print(f"{label}: final-condition errors (SI) {errs}; phase-1 max v {r['phase1_v_max_m_s']:.3f} m/s")
+            fl = r.get("flown")
+            if fl and "error" not in fl:
+                errs = ", ".join(f"{k} {v:+.3g}" for k, v in fl["final_errors"].items())
+                print(f"{label}: flown by dymos's simulate (DOP853, rtol 1e-9, {fl['s']:.1f} s): m_p "
+                      f"{fl['m_p_kg']:.1f} kg, final-condition errors (SI) {errs}")
+            elif fl:
+                print(f"{label}: dymos's simulate failed: {fl['error']}")
     for label, r in rows:
         if not r["converged"]:
             print(f"{label} did NOT converge: {r['status']}")
