@@ -2,7 +2,8 @@
 
 Both solve the paper's ascent in multiple shooting (`disciplines.ascent`, studies/ssto_ascent.yaml), in the same
 run, from the same heuristic first guess, with total colouring, on each grid of --grids: the study's 2+4
-segments and, by default, the 4x finer 8+16 (every phase's `segments` times 4; control nodes, RK4 steps and path
+segments and, by default, the 4x finer 8+16 (every phase's `segments` times 4, each segment's duration bounds and
+ref divided by 4 so that the phases' durations keep the study's ranges; control nodes, RK4 steps and path
 points a segment as in the study). On every grid the heuristic guess is made on that grid (the same flown
 heuristic trajectory cut into that grid's segments): `ascent.solve` converges the NLP and refines the answer.
 Prints, per grid and driver: converged or not (and IPOPT's or SLSQP's status), NLP iterations, model and
@@ -12,8 +13,8 @@ RETRY (adaptive barrier update, no bound relaxation) as a second, reported try; 
 with other settings. Times vary with the machine's load: the evaluation counts do not. The last line is one
 JSON object.
 
-    python benchmarks/bench_ipopt.py [--grids 2+4,8+16] [--tol 1e-6] [--max-iter 500] [--print-level 0]
-                                     [--no-retry] [--variant mu_strategy=adaptive,nlp_scaling_method=none ...]
+    python benchmarks/bench_ipopt.py [--grids 2+4,8+16] [--keep-segment-bounds] [--tol 1e-6] [--max-iter 500]
+                                     [--print-level 0] [--no-retry] [--variant mu_strategy=adaptive,nlp_scaling_method=none ...]
 """
 from __future__ import annotations
 
@@ -52,6 +53,11 @@ def _grid(spec: str) -> tuple:
     return parts
 
 
+#: --keep-segment-bounds: every grid keeps the study's per-segment duration bounds (a different problem on a
+#: finer grid: the phase's least duration grows with the segment count)
+KEEP_SEGMENT_BOUNDS = False
+
+
 def _problem(grid, driver):
     """(Problem, Trajectory) of the ascent on `grid` (segments per phase), the study's settings otherwise."""
     from disciplines import ascent as A
@@ -59,6 +65,13 @@ def _problem(grid, driver):
 
     st = A.study()
     for ph, n in zip(st.phases.values(), grid):
+        # the same problem on more segments: each segment's duration bounds and ref scaled by the study's
+        # segments / n, so that the phase's duration has the study's range (4 x [50, 500] s unscaled on 16
+        # segments would force the rocket phase to 800 s or more, longer than its propellant lasts at the
+        # least throttle)
+        f = 1.0 if KEEP_SEGMENT_BOUNDS else ph.segments / int(n)
+        ph.duration.lower, ph.duration.upper, ph.duration.ref = (ph.duration.lower * f, ph.duration.upper * f,
+                                                                 ph.duration.ref * f)
         ph.segments = int(n)
     prob, traj = B.build_problem(st, "multiple", driver=driver)
     traj.study = st  # what ascent.solve refines and certifies against (and builds the heuristic start on)
@@ -97,6 +110,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grids", default="2+4,8+16",
                     help="comma-separated grids N1+N2 (segments of the two phases); default 2+4,8+16")
+    ap.add_argument("--keep-segment-bounds", action="store_true",
+                    help="keep the study's per-segment duration bounds on every grid (not the same problem)")
     ap.add_argument("--tol", type=float, default=1e-6, help="IPOPT's tol (default 1e-6)")
     ap.add_argument("--max-iter", type=int, default=500)
     ap.add_argument("--print-level", type=int, default=0)
@@ -104,6 +119,8 @@ def main(argv=None) -> int:
     ap.add_argument("--variant", action="append", default=[],
                     help="an extra IPOPT run with these IPOPT options, KEY=VALUE[,KEY=VALUE...]")
     args = ap.parse_args(argv)
+    global KEEP_SEGMENT_BOUNDS
+    KEEP_SEGMENT_BOUNDS = bool(args.keep_segment_bounds)
     from mdo.blas_threads import limit_blas_threads
     from mdo.workdir import use_temporary_workdir
 
