@@ -14,7 +14,8 @@ with other settings. Times vary with the machine's load: the evaluation counts d
 JSON object.
 
     python benchmarks/bench_ipopt.py [--grids 2+4,8+16] [--keep-segment-bounds] [--tol 1e-6] [--max-iter 500]
-                                     [--print-level 0] [--no-retry] [--variant mu_strategy=adaptive,nlp_scaling_method=none ...]
+                                     [--print-level 0] [--no-retry]
+                                     [--variant mu_strategy=adaptive,nlp_scaling_method=none ...]
 """
 from __future__ import annotations
 
