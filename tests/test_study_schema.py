@@ -267,7 +267,7 @@ CASES = [
     Broken("link-not-a-pair", S, [("links: [[airbreathing, rocket]]", "links: [airbreathing, rocket]")],
            "links.0", "a pair of phase names", "links:"),
     Broken("objective-unknown-phase", S, [("  phase: rocket", "  phase: rockt")], "objective.phase",
-           "found 'rockt' (did you mean 'rocket'?)", "phase: rockt"),
+           "found 'rockt'; did you mean 'rocket'?", "phase: rockt"),
     Broken("law-unknown-phase", S, [("    rocket:\n      controls: {alpha: 20 deg",
                                      "    rockt:\n      controls: {alpha: 20 deg")],
            "heuristic.laws.rockt", "no phase 'rockt'; did you mean 'rocket'?", "rockt:"),
@@ -311,7 +311,7 @@ CASES = [
                                           "base.yaml": _edit(B, [("segments: 4", "segmnts: 4")])}),
     # --- outputs, strategies -------------------------------------------------------------------------
     Broken("figures-unknown-format", B, [("figures: [png]", "figures: [png, svgg]")], "outputs.figures.1",
-           "figure format 'svgg' unknown; formats are png, svg, pdf (did you mean 'svg'?)", "figures:"),
+           "figure format 'svgg' unknown; did you mean 'svg'? (formats: png, svg, pdf)", "figures:"),
     Broken("figures-not-a-list", B, [("figures: [png]", "figures: png")], "outputs.figures",
            "a list of formats from png, svg, pdf expected", "figures:"),
     Broken("aidea-option-unknown", B, [("n_c: 2}", "n_c: 2, options: {n_popp: 20}}")], "aidea.options.n_popp",

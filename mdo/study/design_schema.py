@@ -19,7 +19,7 @@ parameter (an input of the phase's ODE) that the group computes, or that is an i
 from __future__ import annotations
 
 from mdo.study.ode_meta import import_ode
-from mdo.study.phase_schema import near as _near
+from mdo.study.hints import did_you_mean as _near
 from mdo.study.spec import DesignVariable, InitialMass, Objective, VehicleStudy
 from mdo.study.yamlio import Section, quantity, text
 

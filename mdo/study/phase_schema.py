@@ -2,11 +2,11 @@
 and the checks of names and bounds that the other sections share."""
 from __future__ import annotations
 
-import difflib
 
 from mdo.errors import InputError
 from mdo.propagation.tableau import TABLEAUX
 from mdo.study.ode_meta import ODEMeta, import_ode, in_domain, ode_meta
+from mdo.study.hints import did_you_mean
 from mdo.study.spec import Constraint, PhaseDuration, PhaseStudy, VarBounds
 from mdo.study.yamlio import Section, integer, quantity, text
 from mdo.transcription.controls import METHODS as INTERPS
@@ -44,7 +44,7 @@ def read_phase(pn: str, sec: Section, raw_params: dict):
         if name not in meta.inputs and name not in meta.rates:
             raise s.error(None, f"state {name!r} is neither an input of the ODE nor has an output tagged "
                                 f"'dymos.state_rate_source:{name}'; its inputs are {sorted(meta.inputs)}"
-                          + near(name, sorted(set(meta.inputs) | set(meta.rates))))
+                          + did_you_mean(name, sorted(set(meta.inputs) | set(meta.rates))))
         meta.states[name] = meta.state_units(name)
         states.append(read_bounds(s, name, meta.states[name], meta, defect_ref=True))
     if not states:
@@ -53,7 +53,7 @@ def read_phase(pn: str, sec: Section, raw_params: dict):
     for name, c in sec.items("controls"):
         if name not in meta.inputs:
             raise c.error(None, f"control {name!r} is not an input of the ODE; its inputs are {sorted(meta.inputs)}"
-                          + near(name, sorted(meta.inputs)))
+                          + did_you_mean(name, sorted(meta.inputs)))
         controls.append(read_bounds(c, name, meta.inputs[name], meta))
     duration = read_bounds(sec.sub("segment_duration", required=True), "duration", "s", None, positive=True)
     if duration.lower is None or duration.upper is None:
@@ -167,11 +167,5 @@ def within(sec: Section, key, value, b: VarBounds, what, pn):
                              f"[{lo}, {hi}]{u}; no solution can meet it")
 
 
-def near(name, choices) -> str:
-    near = difflib.get_close_matches(str(name), list(choices), n=1)
-    return f"; did you mean {near[0]!r}?" if near else ""
-
-
 def no_phase(name, phases) -> str:
-    near = difflib.get_close_matches(str(name), list(phases), n=1)
-    return f"no phase {name!r}" + (f"; did you mean {near[0]!r}?" if near else "") + f" (phases: {', '.join(phases)})"
+    return f"no phase {name!r}" + did_you_mean(name, phases) + f" (phases: {', '.join(phases)})"

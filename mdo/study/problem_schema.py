@@ -3,7 +3,8 @@ the links between phases and the objective."""
 from __future__ import annotations
 
 from mdo.study.ode_meta import in_domain
-from mdo.study.phase_schema import near, no_phase, within
+from mdo.study.hints import did_you_mean
+from mdo.study.phase_schema import no_phase, within
 from mdo.study.spec import Objective, PhaseStudy
 from mdo.study.yamlio import REQUIRED, Section, number, quantity, text
 
@@ -17,7 +18,7 @@ def read_parameters(sec: Section, raw: dict, phases, metas, vs=None):
             continue
         if not users:
             inputs = sorted({i for m in metas.values() for i in m.inputs})
-            raise sec.error(p, f"vehicle parameter {p!r} is an input of no phase's ODE" + near(p, inputs))
+            raise sec.error(p, f"vehicle parameter {p!r} is an input of no phase's ODE" + did_you_mean(p, inputs))
         meta = metas[users[0]]
         units = meta.inputs[p]
         v = quantity(units)(sec, p, value)

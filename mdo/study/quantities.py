@@ -8,7 +8,6 @@ converted to the units of the variable it sets.
 """
 from __future__ import annotations
 
-import difflib
 import os
 import re
 from configparser import ConfigParser
@@ -16,6 +15,8 @@ from dataclasses import dataclass
 
 import openmdao.utils.units as om_units
 from openmdao.utils.units import _find_unit, convert_units, is_compatible, valid_units
+
+from mdo.study.hints import did_you_mean
 
 
 def _library() -> tuple[set, set]:
@@ -136,8 +137,7 @@ class _Parser:
             name = m.group("name")
             if name in self.constants:
                 return self.constants[name]
-            near = difflib.get_close_matches(name, sorted(self.constants), n=1)
-            hint = f"; did you mean {near[0]!r}?" if near else ""
+            hint = did_you_mean(name, sorted(self.constants))
             raise QuantityError(f"unknown constant {name!r} in quantity {self.text!r}{hint} (constants: "
                                 f"{', '.join(sorted(self.constants)) or 'none defined'})")
         raise self.error(f"unexpected {m.group(0).strip()!r}")

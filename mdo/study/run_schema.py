@@ -2,11 +2,12 @@
 aidea, random), the NLP, the certification and the outputs."""
 from __future__ import annotations
 
-import difflib
+import importlib.util
 import os
 
 from mdo.errors import InputError
 from mdo.optimize.options import PRESETS as AIDEA_PRESETS
+from mdo.study.hints import did_you_mean
 from mdo.study.ode_meta import in_domain
 from mdo.study.phase_schema import no_phase
 from mdo.study.spec import (AIDEAStudy, CertificationStudy, HeuristicStudy, NLPStudy, OutputsStudy, PhaseLawStudy,
@@ -15,6 +16,7 @@ from mdo.study.yamlio import Section, boolean, integer, number, quantity, text
 
 PRESETS = tuple(AIDEA_PRESETS)
 CERT_METHODS = ("DOP853", "RK45")
+NLP_FALLBACKS = ("none", "ipopt")
 FIGURE_FORMATS = ("png", "svg", "pdf")
 
 
@@ -79,8 +81,7 @@ def read_aidea(sec: Section):
         known = sorted(f.name for f in dataclasses.fields(AIDEAOptions)) + ["preset"]
         for k in opts:
             if k not in known:
-                near = difflib.get_close_matches(k, known, n=1)
-                raise osec.error(k, f"unknown AIDEA option {k!r}" + (f"; did you mean {near[0]!r}?" if near else
+                raise osec.error(k, f"unknown AIDEA option {k!r}" + (did_you_mean(k, known) or
                                                                      f"; known options: {', '.join(known)}"))
         try:
             AIDEAOptions.from_any(dict(opts, max_evals=a.max_evals), a.preset).resolved(10)
@@ -102,7 +103,12 @@ def read_random(sec: Section):
 def read_nlp(sec: Section):
     n = NLPStudy(optimizer=sec.take("optimizer", text(("SLSQP",)), "SLSQP"),
                  maxiter=sec.take("maxiter", integer(1), 300),
-                 tol=sec.take("tol", number(0.0, strict_lower=True), 1e-3))
+                 tol=sec.take("tol", number(0.0, strict_lower=True), 1e-3),
+                 fallback=sec.take("fallback", text(NLP_FALLBACKS), "none"),
+                 fallback_maxiter=sec.take("fallback_maxiter", integer(1), 1000))
+    if n.fallback == "ipopt" and importlib.util.find_spec("cyipopt") is None:
+        raise sec.error("fallback", "the IPOPT fallback needs the optional extra 'ipopt' (cyipopt), which is "
+                                    "not installed; install it or use fallback: none")
     sec.done()
     return n
 
@@ -146,9 +152,8 @@ def read_outputs(sec: Section, name: str, phases, metas):
         raise sec.error("figures", f"a list of formats from {', '.join(FIGURE_FORMATS)} expected, found {figs!r}")
     for i, f in enumerate(figs):
         if f not in FIGURE_FORMATS:
-            near = difflib.get_close_matches(str(f), FIGURE_FORMATS, n=1)
-            raise sec.ctx.error(sec.path + ("figures", i), f"figure format {f!r} unknown; formats are "
-                                f"{', '.join(FIGURE_FORMATS)}" + (f" (did you mean {near[0]!r}?)" if near else ""))
+            raise sec.ctx.error(sec.path + ("figures", i), f"figure format {f!r} unknown"
+                                + did_you_mean(f, FIGURE_FORMATS) + f" (formats: {', '.join(FIGURE_FORMATS)})")
     o = OutputsStudy(dir=sec.take("dir", text(), os.path.join("results", name)), figures=tuple(figs),
                      n2=sec.take("n2", boolean, True), recorder=sec.take("recorder", boolean, True),
                      history_points=sec.take("history_points", integer(2), 20))

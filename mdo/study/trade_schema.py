@@ -22,7 +22,6 @@ with it (the mass bounds, the burnout constraint) moves with the parameter.
 from __future__ import annotations
 
 import copy
-import difflib
 import inspect
 import itertools
 import re
@@ -30,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mdo.study.hints import did_you_mean
 from mdo.study.yamlio import Section, StudyError, boolean, integer, quantity, text
 
 STRATEGIES = ("heuristic", "aidea")
@@ -109,9 +109,8 @@ def read_trade(sec: Section, study) -> TradeStudy:
 
 def _param(sec: Section, name: str, study) -> tuple[str | None, float]:
     if name not in study.parameters:
-        near = difflib.get_close_matches(name, list(study.parameters), n=1)
         raise sec.error(name, f"{name!r} is not a vehicle parameter of the study"
-                        + (f"; did you mean {near[0]!r}?" if near else "")
+                        + did_you_mean(name, study.parameters)
                         + f" (its parameters: {', '.join(study.parameters) or 'none'})")
     value, units = study.parameters[name]
     return units, value

@@ -5,13 +5,13 @@ the key (`phases.rocket.states.r.lower`), what was expected and what was found.
 """
 from __future__ import annotations
 
-import difflib
 import os
 from typing import Any, Callable
 
 import yaml
 
 from mdo.errors import InputError
+from mdo.study.hints import did_you_mean
 from mdo.study.quantities import QuantityError, parse_quantity
 
 REQUIRED = object()
@@ -185,16 +185,15 @@ class Section:
         one included), the misspelling is the error to report, not its consequence."""
         for k in self.data:
             if k not in self.used:
-                near = difflib.get_close_matches(k, sorted(self.used), n=1, cutoff=0.8)
-                if near:
-                    raise self.error(k, f"unknown key {k!r}; did you mean {near[0]!r}?")
+                hint = did_you_mean(k, sorted(self.used), cutoff=0.8)
+                if hint:
+                    raise self.error(k, f"unknown key {k!r}{hint}")
 
     def done(self) -> None:
         unknown = [k for k in self.data if k not in self.used]
         if unknown:
             k = unknown[0]
-            near = difflib.get_close_matches(k, sorted(self.used), n=1)
-            hint = f"; did you mean {near[0]!r}?" if near else f"; known keys: {', '.join(sorted(self.used))}"
+            hint = did_you_mean(k, sorted(self.used)) or f"; known keys: {', '.join(sorted(self.used))}"
             raise self.error(k, f"unknown key {k!r}{hint}")
 
 
@@ -262,8 +261,7 @@ def text(choices: tuple | None = None):
         if not isinstance(raw, str):
             raise sec.error(key, f"a string expected, found {_kind(raw)} {raw!r}")
         if choices is not None and raw not in choices:
-            near = difflib.get_close_matches(raw, choices, n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
-            raise sec.error(key, f"one of {', '.join(map(str, choices))} expected, found {raw!r}{hint}")
+            raise sec.error(key, f"one of {', '.join(map(str, choices))} expected, found {raw!r}"
+                                 f"{did_you_mean(raw, choices)}")
         return raw
     return conv
