@@ -13,6 +13,11 @@ from mdo.transcription.ode_nodes import evaluate_nodes, node_outputs
 
 _log = logging.getLogger(__name__)
 
+# what failed, said in words: the segment re-propagated from its own initial state (the NLP's variable), or
+# flown on from the end of the previous segment (the continuous trajectory)
+_FAILED = {"own": "propagation failed from its own initial state",
+           "flown": "propagation failed, flown on from the previous segment's end"}
+
 
 @dataclass
 class RefinementReport:
@@ -39,7 +44,7 @@ class RefinementReport:
         for ph, name, val, tgt, err in self.final_errors:
             lines.append(f"  final {ph}.{name}: {val:.9g} (target {tgt:.9g}, error {err:.3g})")
         for ph, seg, kind in self.failed:
-            lines.append(f"  {ph} segment {seg}: the {kind} propagation failed (values are NaN)")
+            lines.append(f"  {ph} segment {seg}: {_FAILED[kind]} (values are NaN)")
         for ph, name, kind, b, worst, a, r in self.violations:
             lines.append(f"  {ph}.{name} {kind} bound {b:.6g} violated: worst {worst:.6g} "
                          f"(by {a:.3g}, {100 * r:.3g} %)")
@@ -57,7 +62,7 @@ def certify(report: RefinementReport, final_tolerances: dict, max_violation: flo
     flown path (states, path constraints, boundary inequalities). A failed propagation is never
     certified.
     """
-    reasons = [f"{ph} segment {seg}: the {kind} propagation failed" for ph, seg, kind in report.failed]
+    reasons = [f"{ph} segment {seg}: {_FAILED[kind]}" for ph, seg, kind in report.failed]
     for ph, name, val, target, err in report.final_errors:
         tol = final_tolerances.get(f"{ph}.{name}", final_tolerances.get(name))
         if tol is not None and not abs(err) <= tol:
