@@ -5,6 +5,13 @@ converges to long segments leaves tens of metres of RK4 error in the final altit
 multiplies every phase's steps per segment by the study's `growth` (kept a multiple of its path intervals) and
 re-solves from the last solution, which does not depend on the grid (segment states, control nodes,
 durations). An NLP that does not converge ends the rounds: a finer grid does not mend a diverged iterate.
+
+A fallback driver (the study's `nlp.fallback: ipopt`): an NLP the study's optimizer (SLSQP) does not converge
+is solved again, from the same start on the same grid, by IPOPT (mdo.optimize.ipopt) with the adaptive barrier
+update. Starts far from feasible need it: with segments stopped at the edge of the model's domain or a final
+mass at the propellant-depletion floor, the linearised constraints SLSQP works with are inconsistent and it
+stalls at the iteration limit; IPOPT's interior point and restoration phase get out (docs/study-format.md,
+`nlp`). A start SLSQP converges never reaches the fallback, so its result is the same with or without it.
 """
 from __future__ import annotations
 
@@ -15,6 +22,7 @@ import os
 import time
 
 import numpy as np
+import openmdao.api as om
 
 from mdo.study.build import build_problem, grown_steps
 from mdo.study.spec import Study
@@ -137,24 +145,58 @@ def solve_round(study: Study, prob, traj, start: dict, label: str = "solve") -> 
             "solution": sol, "_report": report, "_traj": traj, "_nlp_path": path}
 
 
+def fallback_driver(study: Study, recorder: str | None = None):
+    """The study's fallback gradient driver (nlp.fallback), with total colouring and, given a path, a recorder
+    of the objective and the design variables (as build_problem records the first driver); None without one."""
+    n = study.nlp
+    if n.fallback == "none":
+        return None
+    from mdo.optimize.ipopt import IpoptDriver
+
+    # the adaptive barrier update: with the monotone one, half the far starts that converge end at max_iter
+    drv = IpoptDriver(max_iter=n.fallback_maxiter, mu_strategy="adaptive")
+    drv.declare_coloring(show_summary=False, show_sparsity=False)
+    if recorder is not None:
+        drv.add_recorder(om.SqliteRecorder(recorder))
+        drv.recording_options["includes"] = ["*objective*"]
+        drv.recording_options["record_desvars"] = True
+    return drv
+
+
+def _solve_start(study: Study, steps, guess: dict, reshoot: bool, rec: str | None, label: str) -> list[dict]:
+    """One round: the study's driver on the grid `steps` from `guess` (re-shot into multiple shooting if asked);
+    if it does not converge, the fallback driver from the same start. Returns the solves' figures in order."""
+    prob, traj = build_problem(study, "multiple", steps=steps, recorder=rec)
+    start = single_to_multiple(traj, guess) if reshoot else guess
+    outs = [dict(solve_round(study, prob, traj, start, label), driver=study.nlp.optimizer)]
+    prob.cleanup()
+    if outs[0]["success"] or study.nlp.fallback == "none":
+        return outs
+    _log.info("%s: %s did not converge (%s); solving again with the fallback %s", label, study.nlp.optimizer,
+              outs[0]["reasons"][0], study.nlp.fallback)
+    frec = None if rec is None else rec[:-len(".sql")] + f"_{study.nlp.fallback}.sql"
+    prob, traj = build_problem(study, "multiple", steps=steps, driver=fallback_driver(study, frec))
+    outs.append(dict(solve_round(study, prob, traj, start, label), driver=study.nlp.fallback))
+    prob.cleanup()
+    return outs
+
+
 def solve_guess(study: Study, guess: dict, reshoot: bool = True, recorder_dir: str | None = None,
                 label: str = "solve") -> dict:
     """Converge and certify one first guess, growing the grid until certified (see the module docstring).
-    Returns the last round's figures (solve_round) with 'certified', 'rounds' and the totals."""
+    Returns the last round's figures (solve_round) with 'certified', 'rounds' and the totals (every solve's,
+    the fallback's included); 'driver' names the driver whose solution it is."""
     cert = study.certification
     steps = tuple(ph.steps_per_segment for ph in study.phases.values())
     t0 = time.perf_counter()
     rounds, evals, devals, out = [], 0, 0, {}
     for k in range(cert.max_rounds):
         rec = None if recorder_dir is None else os.path.join(recorder_dir, f"{label}_round{k + 1}.sql")
-        prob, traj = build_problem(study, "multiple", steps=steps, recorder=rec)
-        start = single_to_multiple(traj, guess) if (reshoot and k == 0) else guess
-        out = solve_round(study, prob, traj, start, label)
-        prob.cleanup()
-        evals += out["model_evals"]
-        devals += out["deriv_evals"]
-        rounds.append({"steps": list(steps), "nlp_success": out["success"], "nlp_s": out["nlp_s"],
-                       "model_evals": out["model_evals"], "reasons": out["reasons"]})
+        for out in _solve_start(study, steps, guess, reshoot and k == 0, rec, label):
+            evals += out["model_evals"]
+            devals += out["deriv_evals"]
+            rounds.append({"steps": list(steps), "driver": out["driver"], "nlp_success": out["success"],
+                           "nlp_s": out["nlp_s"], "model_evals": out["model_evals"], "reasons": out["reasons"]})
         if not out["success"] or not out["reasons"]:
             break
         _log.info("%s: steps %s not certified: %s", label, steps, "; ".join(out["reasons"]))

@@ -96,6 +96,8 @@ class NLPStudy:
     optimizer: str = "SLSQP"
     maxiter: int = 300
     tol: float = 1e-3
+    fallback: str = "none"  # "ipopt": an NLP the optimizer does not converge is solved again by IPOPT
+    fallback_maxiter: int = 1000
 
 
 @dataclass
