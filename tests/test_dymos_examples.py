@@ -141,3 +141,36 @@ def test_exact_jacobian_values_are_the_propagations_own():
     y2, J2, _ = SegmentTangents(N, tr).jacobian(z, pv)
     assert np.all(np.isnan(J2[2])) and not np.all(np.isfinite(y2[2]))
     assert np.array_equal(J2[[0, 1, 3]], J[[0, 1, 3]])
+
+
+def test_min_time_climb_fast_ode_batches_the_thrust_table_and_agrees_with_run_model():
+    """The climb's thrust table (MetaModelStructuredComp, cubic) runs through the batched table kernel in the
+    fast evaluator (OpenMDAO loops over the nodes and recomputes spline coefficients at each: most of the
+    climb's time per iteration before), and the whole ODE's rates there agree with OpenMDAO's run_model of
+    MinTimeClimbODE at the same inputs, inside the table and beyond it (h and Mach extrapolated)."""
+    import openmdao.api as om
+    from mdo.propagation.fast_ode import FastODE
+    ode = B.MinTimeClimb.ode()
+    nn = 12
+    rng = np.random.default_rng(11)
+    vals = {"h": rng.uniform(-2000.0, 25000.0, nn), "v": rng.uniform(80.0, 700.0, nn),
+            "gam": rng.uniform(-0.5, 0.5, nn), "alpha": rng.uniform(-0.14, 0.14, nn),
+            "m": rng.uniform(16000.0, 19500.0, nn)}
+    ev = FastODE(ode, {}, nn)
+    table = [st for st in ev.steps if isinstance(st.comp, om.MetaModelStructuredComp)]
+    assert table and all(st.compute is not st.comp.compute for st in table)
+    p = om.Problem(reports=False)
+    p.model.add_subsystem("ode", ode(num_nodes=nn), promotes=["*"])
+    for name, (val, units) in ev.ambiguous.items():
+        p.model.set_input_defaults(name, val=val, units=units)
+    p.setup()
+    for k, v in vals.items():
+        units = ev.input_meta[k]["units"]
+        ev.set_input(k, v)
+        p.set_val(k, v, units=units)
+    ev.evaluate()
+    p.run_model()
+    assert np.max(p.get_val("aero.mach")) > 1.8 and np.min(vals["h"]) < 0.0  # extrapolated somewhere
+    for rate in ("flight_dynamics.v_dot", "flight_dynamics.gam_dot", "prop.m_dot", "flight_dynamics.h_dot"):
+        want = p.get_val(rate)
+        assert np.allclose(ev.output(rate), want, rtol=1e-12, atol=1e-12 * np.max(np.abs(want))), rate
