@@ -170,3 +170,42 @@ def test_elastic_mode_keeps_the_control_continuity_rows_hard():
     # (the best point seen may be a gradient-stencil point, a few steps of 6e-6 off the solution)
     assert abs(res.x[0] - res.x[1]) < 1e-4
     assert res.fun == pytest.approx(15.0, abs=1e-3)
+
+
+def test_elastic_mode_has_one_slack_per_constraint_and_side():
+    # constraint a: 3 elements with both bounds (two slacks); b: 2 equality elements (one slack); c: a
+    # control jump (hard, no slack); d: 1 element, lower only. Weights: w_beta for a, b, d.
+    lay = PenaltyLayout(["a", "b", "c", "d"], [slice(0, 3), slice(3, 5), slice(5, 6), slice(6, 7)],
+                        np.array([0.0, 0.0, 0.0, -np.inf, -np.inf, -np.inf, 1.0]),
+                        np.array([1.0, 1.0, 1.0, np.inf, np.inf, np.inf, np.inf]),
+                        np.array([np.nan, np.nan, np.nan, 2.0, 2.0, 0.0, np.nan]),
+                        np.array([False] * 5 + [True, False]), 5.0, 7.0)
+    from mdo.optimize.local_search import _elastic_groups
+    lo, hi, eq = np.array([0, 1, 2, 6]), np.array([0, 1, 2]), np.array([3, 4])
+    (s_lo, s_hi, s_eq), m, w = _elastic_groups(lay, lo, hi, eq)
+    assert m == 4  # a-lower, d-lower, a-upper, b
+    assert s_lo.tolist() == [0, 0, 0, 1] and s_hi.tolist() == [2, 2, 2] and s_eq.tolist() == [3, 3]
+    assert w.tolist() == [7.0] * 4
+
+
+def test_elastic_mode_with_a_300_element_path_constraint():
+    # min x0 s.t. x0 - a_i x1 >= 1 for 300 a_i in [-1, 1] (x0 >= 1 + |x1|) and x1^2 >= 4 in the box
+    # x1 in [-1.5, 1.5]: no feasible point. phi = x0 + 10 (path violations) + 10 (4 - x1^2): the ring's
+    # violation falls by 30 per unit of |x1| at the bound while x0 rises by 1, and undercutting the path
+    # costs 10 per unit, so the minimum is x = (2.5, 1.5), phi = 2.5 + 10 * 1.75 = 20.
+    a = np.linspace(-1.0, 1.0, 300)
+    lay = PenaltyLayout(["path", "ring"], [slice(0, 300), slice(300, 301)], np.r_[np.ones(300), 4.0],
+                        np.full(301, np.inf), np.full(301, np.nan), np.zeros(301, bool), 0.0, 10.0)
+
+    def full(x):
+        f = x[:, 0].copy()
+        g = np.column_stack([x[:, :1] - a[None, :] * x[:, 1:2], x[:, 1:2] ** 2])
+        return lay(f, g), f, g
+
+    lo, hi = np.array([-5.0, -1.5]), np.array([5.0, 1.5])
+    x0 = np.array([3.0, 0.2])
+    res = local_search(full, x0, full(x0[None])[0][0], lo, hi, 2000, layout=lay)
+    assert "elastic mode" in res.message
+    assert res.x == pytest.approx([2.5, 1.5], abs=1e-4)
+    assert res.fun == pytest.approx(20.0, abs=1e-3)
+    assert res.nfev <= 2000
