@@ -56,10 +56,12 @@ def _flown(study, guess):
 
 def test_the_fallback_key_reads_and_defaults_to_none(tmp_path):
     assert _study(tmp_path).nlp.fallback == "none"
-    st = _study(tmp_path, "nlp: {fallback: ipopt, fallback_maxiter: 50}\n") if importlib.util.find_spec("cyipopt") \
-        else None
+    st = _study(tmp_path, "nlp: {fallback: ipopt, fallback_maxiter: 50, fallback_tol: 1e-4}\n") \
+        if importlib.util.find_spec("cyipopt") else None
     if st is not None:
-        assert (st.nlp.fallback, st.nlp.fallback_maxiter) == ("ipopt", 50)
+        assert (st.nlp.fallback, st.nlp.fallback_maxiter, st.nlp.fallback_tol) == ("ipopt", 50, 1e-4)
+        drv = pipeline.fallback_driver(st, mu_strategy="monotone")
+        assert (drv.options["max_iter"], drv.options["tol"], drv.options["mu_strategy"]) == (50, 1e-4, "monotone")
     assert pipeline.fallback_driver(_study(tmp_path)) is None
 
 
@@ -67,6 +69,7 @@ def test_the_fallback_key_reads_and_defaults_to_none(tmp_path):
     ("nlp: {fallback: ipot}\n", "nlp.fallback", "did you mean 'ipopt'?"),
     ("nlp: {fallback: SLSQP}\n", "nlp.fallback", "one of none, ipopt expected"),
     ("nlp: {fallback_maxiter: 0}\n", "nlp.fallback_maxiter", "an integer >= 1 expected"),
+    ("nlp: {fallback_tol: 0}\n", "nlp.fallback_tol", "> 0"),
 ])
 def test_bad_fallbacks_name_the_key(tmp_path, nlp, key, phrase):
     with pytest.raises(StudyError) as info:
@@ -90,7 +93,7 @@ def test_a_far_start_slsqp_does_not_converge_is_certified_by_the_fallback(tmp_pa
     assert after["certified"], after["reasons"]
     assert after["driver"] == "ipopt"
     drivers = [(r["driver"], r["nlp_success"]) for r in after["rounds"]]
-    assert drivers[:2] == [("SLSQP", False), ("ipopt", True)]
+    assert drivers[0] == ("SLSQP", False) and ("ipopt", True) in drivers[1:]
     # the first solve is the same SLSQP solve as without the fallback, and its evaluations are counted too
     assert after["rounds"][0]["model_evals"] == before["rounds"][0]["model_evals"]
     assert after["model_evals"] == sum(r["model_evals"] for r in after["rounds"])

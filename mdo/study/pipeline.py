@@ -7,8 +7,8 @@ re-solves from the last solution, which does not depend on the grid (segment sta
 durations). An NLP that does not converge ends the rounds: a finer grid does not mend a diverged iterate.
 
 A fallback driver (the study's `nlp.fallback: ipopt`): an NLP the study's optimizer (SLSQP) does not converge
-is solved again, from the same start on the same grid, by IPOPT (mdo.optimize.ipopt) with the adaptive barrier
-update. Starts far from feasible need it: with segments stopped at the edge of the model's domain or a final
+is solved again, from the same start on the same grid, by IPOPT (mdo.optimize.ipopt), with the adaptive barrier
+update and, if that does not converge either, the monotone one. Starts far from feasible need it: with segments stopped at the edge of the model's domain or a final
 mass at the propellant-depletion floor, the linearised constraints SLSQP works with are inconsistent and it
 stalls at the iteration limit; IPOPT's interior point and restoration phase get out (docs/study-format.md,
 `nlp`). A start SLSQP converges never reaches the fallback, so its result is the same with or without it.
@@ -145,16 +145,21 @@ def solve_round(study: Study, prob, traj, start: dict, label: str = "solve") -> 
             "solution": sol, "_report": report, "_traj": traj, "_nlp_path": path}
 
 
-def fallback_driver(study: Study, recorder: str | None = None):
-    """The study's fallback gradient driver (nlp.fallback), with total colouring and, given a path, a recorder
-    of the objective and the design variables (as build_problem records the first driver); None without one."""
+#: IPOPT's barrier updates the fallback tries in turn: with the adaptive one most far starts of the ascent
+#: converge, and about half of those it does not converge the monotone one does
+FALLBACK_BARRIERS = ("adaptive", "monotone")
+
+
+def fallback_driver(study: Study, recorder: str | None = None, mu_strategy: str = FALLBACK_BARRIERS[0]):
+    """The study's fallback gradient driver (nlp.fallback) with IPOPT's barrier update `mu_strategy`, total
+    colouring and, given a path, a recorder of the objective and the design variables (as build_problem records
+    the first driver); None without a fallback."""
     n = study.nlp
     if n.fallback == "none":
         return None
     from mdo.optimize.ipopt import IpoptDriver
 
-    # the adaptive barrier update: with the monotone one, half the far starts that converge end at max_iter
-    drv = IpoptDriver(max_iter=n.fallback_maxiter, mu_strategy="adaptive")
+    drv = IpoptDriver(max_iter=n.fallback_maxiter, tol=n.fallback_tol, mu_strategy=mu_strategy)
     drv.declare_coloring(show_summary=False, show_sparsity=False)
     if recorder is not None:
         drv.add_recorder(om.SqliteRecorder(recorder))
@@ -165,19 +170,23 @@ def fallback_driver(study: Study, recorder: str | None = None):
 
 def _solve_start(study: Study, steps, guess: dict, reshoot: bool, rec: str | None, label: str) -> list[dict]:
     """One round: the study's driver on the grid `steps` from `guess` (re-shot into multiple shooting if asked);
-    if it does not converge, the fallback driver from the same start. Returns the solves' figures in order."""
+    if it does not converge, the fallback driver from the same start, with each of FALLBACK_BARRIERS in turn
+    until one converges. Returns the solves' figures in order."""
     prob, traj = build_problem(study, "multiple", steps=steps, recorder=rec)
     start = single_to_multiple(traj, guess) if reshoot else guess
     outs = [dict(solve_round(study, prob, traj, start, label), driver=study.nlp.optimizer)]
     prob.cleanup()
     if outs[0]["success"] or study.nlp.fallback == "none":
         return outs
-    _log.info("%s: %s did not converge (%s); solving again with the fallback %s", label, study.nlp.optimizer,
-              outs[0]["reasons"][0], study.nlp.fallback)
-    frec = None if rec is None else rec[:-len(".sql")] + f"_{study.nlp.fallback}.sql"
-    prob, traj = build_problem(study, "multiple", steps=steps, driver=fallback_driver(study, frec))
-    outs.append(dict(solve_round(study, prob, traj, start, label), driver=study.nlp.fallback))
-    prob.cleanup()
+    for mu in FALLBACK_BARRIERS:
+        _log.info("%s: %s did not converge (%s); solving again with the fallback %s (%s barrier update)", label,
+                  outs[-1]["driver"], outs[-1]["reasons"][0], study.nlp.fallback, mu)
+        frec = None if rec is None else rec[:-len(".sql")] + f"_{study.nlp.fallback}_{mu}.sql"
+        prob, traj = build_problem(study, "multiple", steps=steps, driver=fallback_driver(study, frec, mu))
+        outs.append(dict(solve_round(study, prob, traj, start, label), driver=study.nlp.fallback, barrier=mu))
+        prob.cleanup()
+        if outs[-1]["success"]:
+            break
     return outs
 
 
@@ -196,7 +205,8 @@ def solve_guess(study: Study, guess: dict, reshoot: bool = True, recorder_dir: s
             evals += out["model_evals"]
             devals += out["deriv_evals"]
             rounds.append({"steps": list(steps), "driver": out["driver"], "nlp_success": out["success"],
-                           "nlp_s": out["nlp_s"], "model_evals": out["model_evals"], "reasons": out["reasons"]})
+                           "nlp_s": out["nlp_s"], "model_evals": out["model_evals"], "reasons": out["reasons"],
+                           **({"barrier": out["barrier"]} if "barrier" in out else {})})
         if not out["success"] or not out["reasons"]:
             break
         _log.info("%s: steps %s not certified: %s", label, steps, "; ".join(out["reasons"]))

@@ -105,7 +105,8 @@ def read_nlp(sec: Section):
                  maxiter=sec.take("maxiter", integer(1), 300),
                  tol=sec.take("tol", number(0.0, strict_lower=True), 1e-3),
                  fallback=sec.take("fallback", text(NLP_FALLBACKS), "none"),
-                 fallback_maxiter=sec.take("fallback_maxiter", integer(1), 1000))
+                 fallback_maxiter=sec.take("fallback_maxiter", integer(1), 1000),
+                 fallback_tol=sec.take("fallback_tol", number(0.0, strict_lower=True), 1e-6))
     if n.fallback == "ipopt" and importlib.util.find_spec("cyipopt") is None:
         raise sec.error("fallback", "the IPOPT fallback needs the optional extra 'ipopt' (cyipopt), which is "
                                     "not installed; install it or use fallback: none")

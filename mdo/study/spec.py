@@ -98,6 +98,7 @@ class NLPStudy:
     tol: float = 1e-3
     fallback: str = "none"  # "ipopt": an NLP the optimizer does not converge is solved again by IPOPT
     fallback_maxiter: int = 1000
+    fallback_tol: float = 1e-6
 
 
 @dataclass
