@@ -174,3 +174,44 @@ def test_table_without_extrapolation_raises_the_components_error_outside():
     ev.set_input("mach", np.array([0.5, 0.9, 1.2, 2.5]))
     with pytest.raises(AnalysisError, match="out of bounds"):
         ev.evaluate()
+
+
+def test_phase_path_ode_tables_are_batched_and_agree_with_the_class_methods():
+    """A Phase's path ODE (run by OpenMDAO) gets the batched methods on its table component; its outputs and
+    total derivatives at the path points equal those of the component's class methods."""
+    from mdo.transcription.phase import Phase
+    from mdo.transcription.trajectory import Trajectory
+
+    def build():
+        traj = Trajectory(transcription="multiple")
+        ph = Phase(_TableODE, num_segments=2, num_control_nodes=3, steps_per_segment=2, method="rk4")
+        ph.add_state("v", rate_source="a", units="m/s", fix_initial=True, ref=100.0)
+        ph.add_control("mach", lower=0.0, upper=2.0, val=0.8)
+        ph.add_control("h", lower=0.0, upper=3.0e4, val=5000.0, units="m")
+        ph.add_parameter("m", 1.0e4, units="kg")
+        ph.set_segment_duration_bounds(1.0, 20.0)
+        ph.add_objective("time")
+        traj.add_phase("phase0", ph)
+        p = om.Problem(model=traj, reports=False)
+        p.setup()
+        p.set_val("phase0.design.t_duration", [5.0, 7.0])
+        p.set_val("phase0.design.controls:mach", np.array([[0.3, 0.9, 1.4], [1.4, 1.9, 2.2]]))
+        return p
+
+    p = build()
+    p.run_model()
+    comp = p.model.phase0.ode.table
+    assert "compute" in vars(comp) and vars(comp)["compute"].__name__ == "compute"
+    got = p.get_val("phase0.ode.table.thrust").copy()
+    J = p.compute_totals(of=["phase0.ode.table.thrust"], wrt=["phase0.design.controls:mach"])
+    # the same model with the class's own methods
+    q = build()
+    own = q.model.phase0.ode.table
+    own.compute = type(own).compute.__get__(own)
+    own.compute_partials = type(own).compute_partials.__get__(own)
+    q.run_model()
+    want = q.get_val("phase0.ode.table.thrust")
+    Jw = q.compute_totals(of=["phase0.ode.table.thrust"], wrt=["phase0.design.controls:mach"])
+    assert _rel(got, want) < 1e-13
+    key = ("phase0.ode.table.thrust", "phase0.design.controls:mach")
+    assert _rel(J[key], Jw[key]) < 1e-12

@@ -136,7 +136,9 @@ def _cubic_structured(comp):
             return None
         tables[out] = CubicTable(interp.grid, interp.values)
     extrapolate = bool(comp.options["extrapolate"])
-    own_compute, own_partials = comp.compute, comp.compute_partials
+    # the class's own methods (batch_tables may have put others on the instance)
+    own_compute = type(comp).compute.__get__(comp)
+    own_partials = type(comp).compute_partials.__get__(comp)
     cache = {"pt": None, "d": None}
 
     def point(inputs):
@@ -175,3 +177,36 @@ def fast_methods(comp):
     if isinstance(comp, om.MetaModelStructuredComp):
         return _cubic_structured(comp)
     return None
+
+
+def batch_tables(group) -> int:
+    """Give every table component of a set-up group that `fast_methods` knows the batched compute and
+    compute_partials (instance attributes, so OpenMDAO's own run_model and linearisation call them: the
+    phase's path ODE, evaluated by OpenMDAO once per iteration at every path point, pays OpenMDAO's loop
+    over the nodes otherwise). They are made at the first call, when the component's interpolants exist
+    (after OpenMDAO's set-up of its variables). Returns the number of components given them."""
+    from openmdao.core.component import Component
+    n = 0
+    for comp in group.system_iter(recurse=True, typ=Component):
+        if not isinstance(comp, om.MetaModelStructuredComp) or "compute" in vars(comp):
+            continue
+        _install_lazy(comp)
+        n += 1
+    return n
+
+
+def _install_lazy(comp):
+    def ensure():
+        fm = fast_methods(comp)
+        if fm is None:
+            fm = (type(comp).compute.__get__(comp), type(comp).compute_partials.__get__(comp))
+        comp.compute, comp.compute_partials = fm
+        return fm
+
+    def compute(inputs, outputs):
+        ensure()[0](inputs, outputs)
+
+    def compute_partials(inputs, partials):
+        ensure()[1](inputs, partials)
+
+    comp.compute, comp.compute_partials = compute, compute_partials

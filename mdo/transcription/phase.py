@@ -12,6 +12,7 @@ import numpy as np
 import openmdao.api as om
 
 from mdo.errors import InputError
+from mdo.propagation.table_kernels import batch_tables
 from mdo.transcription.components import ContinuityComp, PropagationComp
 from mdo.transcription.deprecated import positional_state_args, warn_fix_final, warn_set_duration_bounds
 from mdo.transcription.numerics import PhaseNumerics
@@ -314,6 +315,9 @@ class Phase(om.Group):
                 self.promotes("ode", inputs=[(p.name, f"parameters:{p.name}")])
             self.set_input_defaults(f"parameters:{p.name}", val=p.val, units=p.units)
         self._add_problem_terms()
+
+    def configure(self):  # the path ODE's structured tables: all path points at once (mdo.propagation.table_kernels)
+        batch_tables(self.ode)
 
     def _dv(self, name, lower, upper, ref, indices, label):
         """A design variable; with bounds_as_constraints its bounds become linear inequality
