@@ -14,7 +14,7 @@ with other settings. Times vary with the machine's load: the evaluation counts d
 JSON object.
 
     python benchmarks/bench_ipopt.py [--grids 2+4,8+16] [--keep-segment-bounds] [--tol 1e-6] [--max-iter 500]
-                                     [--print-level 0] [--no-retry]
+                                     [--drivers slsqp,ipopt] [--derivatives fd|exact] [--print-level 0] [--no-retry]
                                      [--variant mu_strategy=adaptive,nlp_scaling_method=none ...]
 """
 from __future__ import annotations
@@ -57,6 +57,8 @@ def _grid(spec: str) -> tuple:
 #: --keep-segment-bounds: every grid keeps the study's per-segment duration bounds (a different problem on a
 #: finer grid: the phase's least duration grows with the segment count)
 KEEP_SEGMENT_BOUNDS = False
+#: --derivatives: the propagation's partials, the study's default ('fd') or forward sensitivities ('exact')
+DERIVATIVES = None
 
 
 def _problem(grid, driver):
@@ -65,6 +67,8 @@ def _problem(grid, driver):
     from mdo.study import build as B
 
     st = A.study()
+    if DERIVATIVES is not None:
+        st.extra["phase_options"] = dict(st.extra.get("phase_options", {}), derivatives=DERIVATIVES)
     for ph, n in zip(st.phases.values(), grid):
         # the same problem on more segments: each segment's duration bounds and ref scaled by the study's
         # segments / n, so that the phase's duration has the study's range (4 x [50, 500] s unscaled on 16
@@ -113,6 +117,9 @@ def main(argv=None) -> int:
                     help="comma-separated grids N1+N2 (segments of the two phases); default 2+4,8+16")
     ap.add_argument("--keep-segment-bounds", action="store_true",
                     help="keep the study's per-segment duration bounds on every grid (not the same problem)")
+    ap.add_argument("--derivatives", choices=("fd", "exact"), default=None,
+                    help="the propagation's partials (default: the study's, central differences)")
+    ap.add_argument("--drivers", default="slsqp,ipopt", help="which of slsqp,ipopt to run (default both)")
     ap.add_argument("--tol", type=float, default=1e-6, help="IPOPT's tol (default 1e-6)")
     ap.add_argument("--max-iter", type=int, default=500)
     ap.add_argument("--print-level", type=int, default=0)
@@ -120,8 +127,9 @@ def main(argv=None) -> int:
     ap.add_argument("--variant", action="append", default=[],
                     help="an extra IPOPT run with these IPOPT options, KEY=VALUE[,KEY=VALUE...]")
     args = ap.parse_args(argv)
-    global KEEP_SEGMENT_BOUNDS
-    KEEP_SEGMENT_BOUNDS = bool(args.keep_segment_bounds)
+    global KEEP_SEGMENT_BOUNDS, DERIVATIVES
+    KEEP_SEGMENT_BOUNDS, DERIVATIVES = bool(args.keep_segment_bounds), args.derivatives
+    drivers = set(filter(None, args.drivers.split(",")))
     from mdo.blas_threads import limit_blas_threads
     from mdo.workdir import use_temporary_workdir
 
@@ -141,9 +149,11 @@ def main(argv=None) -> int:
     use_temporary_workdir()  # OpenMDAO's <problem>_out folders (colouring files) out of the working tree
     rows = []  # (grid, driver name, figures)
     for grid in grids:
-        rows.append((grid, "SLSQP", _run(None, grid)))
-        rows.append((grid, "IPOPT", _run(ipopt(), grid)))
-        if not rows[-1][2]["converged"] and not args.no_retry:
+        if "slsqp" in drivers:
+            rows.append((grid, "SLSQP", _run(None, grid)))
+        if "ipopt" in drivers:
+            rows.append((grid, "IPOPT", _run(ipopt(), grid)))
+        if "ipopt" in drivers and not rows[-1][2]["converged"] and not args.no_retry:
             name = "IPOPT " + ",".join(f"{k}={v}" for k, v in RETRY.items())
             rows.append((grid, name, _run(ipopt(RETRY), grid)))
         for spec in args.variant:
@@ -163,7 +173,7 @@ def main(argv=None) -> int:
     for grid, name, r in rows:
         if not r["converged"]:
             print(f"{grid[0]}+{grid[1]} {name} did NOT converge: {r['status']}")
-    figures = {}
+    figures = {"derivatives": DERIVATIVES or "fd", "ipopt_tol": args.tol, "ipopt_max_iter": args.max_iter}
     for k, (grid, name, r) in enumerate(rows):
         g = f"seg{grid[0]}_{grid[1]}_"
         key = g + name.split()[0].lower() + (f"_try{k}" if " " in name else "")
@@ -177,6 +187,8 @@ def main(argv=None) -> int:
     for grid in grids:
         g = f"seg{grid[0]}_{grid[1]}_"
         by = {name: r for gr, name, r in rows if gr == grid}
+        if "SLSQP" not in by or "IPOPT" not in by:
+            continue
         s, i = by["SLSQP"], by["IPOPT"]
         figures[g + "ipopt_over_slsqp_wall_ratio"] = round(i["wall_s"] / s["wall_s"], 3)
         figures[g + "ipopt_minus_slsqp_m_p_kg"] = round(i["m_p_nlp_kg"] - s["m_p_nlp_kg"], 1)
