@@ -215,3 +215,19 @@ def test_phase_path_ode_tables_are_batched_and_agree_with_the_class_methods():
     assert _rel(got, want) < 1e-13
     key = ("phase0.ode.table.thrust", "phase0.design.controls:mach")
     assert _rel(J[key], Jw[key]) < 1e-12
+
+
+def test_cubic_table_takes_complex_steps():
+    # complex-step derivatives through the batched table equal its analytic ones (the sensitivities'
+    # complex-step checks run through it)
+    rng = np.random.default_rng(1)
+    grid = [np.sort(rng.uniform(0.0, 10.0, 6)), np.sort(rng.uniform(0.0, 5.0, 7))]
+    table = CubicTable(grid, rng.normal(size=(6, 7)))
+    X = np.column_stack([rng.uniform(-1.0, 11.0, 5), rng.uniform(-1.0, 6.0, 5)])
+    v, d = table.evaluate(X)
+    for j in range(2):
+        Xc = X.astype(complex)
+        Xc[:, j] += 1e-30j
+        vc, _ = table.evaluate(Xc)
+        assert np.allclose(vc.imag / 1e-30, d[:, j], rtol=1e-12, atol=1e-12 * np.max(np.abs(d)))
+        assert np.array_equal(vc.real, v)
