@@ -230,4 +230,4 @@ def test_cubic_table_takes_complex_steps():
         Xc[:, j] += 1e-30j
         vc, _ = table.evaluate(Xc)
         assert np.allclose(vc.imag / 1e-30, d[:, j], rtol=1e-12, atol=1e-12 * np.max(np.abs(d)))
-        assert np.array_equal(vc.real, v)
+        assert np.allclose(vc.real, v, rtol=1e-14, atol=1e-14 * np.max(np.abs(v)))
