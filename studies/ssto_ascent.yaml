@@ -125,6 +125,10 @@ nlp:
   optimizer: SLSQP
   maxiter: 300
   tol: 1e-3          # 1 kg of propellant at the 1 t objective reference: finer than the RK4 grid's own error
+  # far-from-feasible first guesses (segments stopped at the model's domain edge, the final mass at the
+  # depletion floor) stall SLSQP; IPOPT converges most of them (docs/study-format.md, nlp)
+  fallback: ipopt
+  fallback_tol: 1e-3
 
 certification:
   final_tolerances: {h: 50 m, v: 0.5 m/s, gamma: 0.01 deg}
