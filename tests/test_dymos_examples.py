@@ -95,9 +95,6 @@ def test_min_time_climb_propagation_matches_an_adaptive_integration_of_the_same_
         assert ours[k] == pytest.approx(want[k], rel=1e-6, abs=1e-3), k
 
 
-_CLIMB_SLSQP = ("SLSQP does not converge on the climb in multiple shooting from the linear guess "
-                "(docs/dymos-examples.md): with the path constraints it stops on 'inequality constraints "
-                "incompatible' or at its iteration limit; without them it converges")
 #: the published optimum of dymos's Goddard rocket test (h_f = 18745 ft, asserted there to 1e-4)
 _GODDARD_PUBLISHED_FT = 18745.0
 
@@ -105,13 +102,11 @@ _GODDARD_PUBLISHED_FT = 18745.0
 @pytest.mark.slow
 @pytest.mark.parametrize("driver", ["slsqp", "ipopt"])
 @pytest.mark.parametrize("problem", ["brachistochrone", "min_time_climb", "goddard"])
-def test_full_grid_agrees_with_dymos(problem, driver, request):
+def test_full_grid_agrees_with_dymos(problem, driver):
     """The benchmark's grids: both converge and the objectives agree to 0.5 % (dymos's SLSQP does not
     converge on Goddard: there ours must converge and agree with dymos's objective and the published one)."""
     if driver == "ipopt" and not _ipopt_available():
         pytest.skip("the ipopt extra (cyipopt) is not installed")
-    if problem == "min_time_climb" and driver == "slsqp":
-        request.applymarker(pytest.mark.xfail(raises=AssertionError, reason=_CLIMB_SLSQP))
     res = B.run(problem, drivers=(driver,))[driver]
     ours, dymos = res["ours"], res["dymos"]
     if not (problem == "goddard" and driver == "slsqp"):

@@ -384,10 +384,12 @@ class Phase(om.Group):
                                             alias=f"{self.pathname}.path_{kind}:{pc.name}")
                 continue
             src, _ = self.source_of(pc.name)
-            # OpenMDAO forbids two constraints on the same entry: a boundary
-            # constraint on the same output takes the end point.
-            taken = {self.source_of(bc.name, bc.loc)[1] % npts for bc in spec.boundary_constraints
-                     if self.source_of(bc.name, bc.loc)[0] == src}
+            # A boundary constraint on the same variable takes the end point, as in dymos: OpenMDAO forbids two
+            # constraints on one entry, and a state's final value (x_final) is its last path point, where a
+            # second row of the same gradient made SLSQP's active set degenerate (docs/dymos-examples.md).
+            taken = {(npts - 1) if (bc.loc == "final" and bc.name in spec.state_names) else
+                     self.source_of(bc.name, bc.loc)[1] % npts for bc in spec.boundary_constraints
+                     if self.source_of(bc.name)[0] == src}
             idx = [i for i in range(npts) if i not in taken]
             if pc.indices is not None:  # values per node of a vector output (numerics checked them)
                 k = getattr(pc, "node_size", 1)
