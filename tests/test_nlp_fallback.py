@@ -112,3 +112,21 @@ def test_a_start_slsqp_converges_gives_the_same_bits_with_the_fallback(tmp_path)
     assert a["objective_refined"] == pytest.approx(CYCLOID_TIME, abs=1e-4)
     assert b["objective_refined"] == a["objective_refined"] and b["model_evals"] == a["model_evals"]
     assert {r["driver"] for r in b["rounds"]} == {"SLSQP"}
+
+
+@needs_ipopt
+@pytest.mark.slow
+def test_a_far_aidea_cluster_of_the_ascent_is_certified_by_the_fallback():
+    """An AIDEA cluster's best point of studies/ssto_ascent.yaml (a full run, strict reading: penalised fitness far
+    above the near-feasible ones) on which SLSQP ends at its iteration limit with a final-mass violation of 4.7 t
+    (the mass sits at the propellant-depletion floor): the fallback certifies it, near the heuristic's 196.26 t."""
+    import json
+
+    repo = Path(__file__).resolve().parents[1]
+    study = load(repo / "studies" / "ssto_ascent.yaml")
+    assert study.nlp.fallback == "ipopt"
+    guess = json.loads((Path(__file__).resolve().parent / "studies" / "ssto_ascent_far_guess.json").read_text())
+    r = pipeline.solve_guess(study, guess, label="far")
+    assert r["rounds"][0]["driver"] == "SLSQP" and not r["rounds"][0]["nlp_success"]
+    assert r["certified"], r["reasons"]
+    assert r["objective_refined"] == pytest.approx(196264.4, rel=5e-3)
