@@ -72,7 +72,7 @@ class CubicTable:
     def _interval(grid, x):
         """The grid interval of each x: grid[i] < x <= grid[i + 1], the end intervals beyond the grid
         (OpenMDAO's extrapolation uses the end intervals' polynomials)."""
-        return np.searchsorted(grid[1:-1], x.real, side="left")
+        return np.searchsorted(grid[1:-1], x.real, side="left")  # a view: no copy
 
     def _weights(self, d, x):
         """(nn, 2, n_d): the weights of dimension d's data at the points x, and their x-derivatives."""
@@ -103,6 +103,10 @@ class CubicTable:
         if xi.ndim != 2 or xi.shape[1] != nd:
             raise ValueError(f"points must be (n, {nd}), got {xi.shape}")
         nn = len(xi)
+        if nd == 2:  # [w0; dw0] V [w1, dw1]: value and both derivatives in two batched products
+            W0, W1 = self._weights(0, xi[:, 0]), self._weights(1, xi[:, 1])
+            R = (W0 @ self.values) @ np.swapaxes(W1, 1, 2)                     # (nn, 2, 2)
+            return R[:, 0, 0], np.stack([R[:, 1, 0], R[:, 0, 1]], axis=1)
         # contract the data's dimensions from the last: val (nn, n_0..n_k), ders[j] its d/dx_j (j > k)
         Wd = self._weights(nd - 1, xi[:, nd - 1])                     # (nn, 2, n)
         both = np.moveaxis(self.values @ Wd.reshape(-1, Wd.shape[-1]).T, -1, 0)   # (2 nn, n_0..)
