@@ -231,3 +231,21 @@ def test_cubic_table_takes_complex_steps():
         vc, _ = table.evaluate(Xc)
         assert np.allclose(vc.imag / 1e-30, d[:, j], rtol=1e-12, atol=1e-12 * np.max(np.abs(d)))
         assert np.allclose(vc.real, v, rtol=1e-14, atol=1e-14 * np.max(np.abs(v)))
+
+
+def test_a_subclass_with_its_own_compute_keeps_it():
+    class Scaled(om.MetaModelStructuredComp):
+        def compute(self, inputs, outputs):
+            super().compute(inputs, outputs)
+            outputs["thrust"] = 2.0 * outputs["thrust"]
+
+    nn = 3
+    mach = np.linspace(0.0, 1.8, 5)
+    c = Scaled(vec_size=nn, extrapolate=True, method="cubic")
+    c.add_input("mach", val=np.ones(nn), training_data=mach)
+    c.add_output("thrust", val=np.ones(nn), training_data=mach ** 2)
+    p = om.Problem(reports=False)
+    p.model.add_subsystem("c", c)
+    p.setup()
+    p.final_setup()
+    assert fast_methods(c) is None

@@ -14,7 +14,8 @@ round-off (tests/test_table_kernels.py: 1e-13 relative). At 8 nodes a call costs
 depending on its previous call; here the interval is always the one the knot ends (the spline and its
 first derivative are continuous there).
 
-Nothing else is taken over: a table with ``extrapolate=False`` goes back to the component's own compute
+Nothing else is taken over: a subclass that overrides ``compute`` or ``compute_partials`` keeps its own
+methods, a table with ``extrapolate=False`` goes back to the component's own compute
 when any point is outside the grid or NaN (which raises its AnalysisError), and a component with
 ``training_data_gradients`` or another method is left to its own methods (None is returned).
 """
@@ -133,6 +134,10 @@ class CubicTable:
 def _cubic_structured(comp):
     if comp.options["training_data_gradients"] or comp.options["method"] != "cubic":
         return None
+    cls = type(comp)
+    if (cls.compute is not om.MetaModelStructuredComp.compute
+            or cls.compute_partials is not om.MetaModelStructuredComp.compute_partials):
+        return None  # a subclass with its own compute: its methods, not the table's alone
     pnames = list(comp.pnames)
     tables = {}
     for out, interp in comp.interps.items():
@@ -188,11 +193,12 @@ def batch_tables(group) -> int:
     compute_partials (instance attributes, so OpenMDAO's own run_model and linearisation call them: the
     phase's path ODE, evaluated by OpenMDAO once per iteration at every path point, pays OpenMDAO's loop
     over the nodes otherwise). They are made at the first call, when the component's interpolants exist
-    (after OpenMDAO's set-up of its variables). Returns the number of components given them."""
+    (after OpenMDAO's set-up of its variables), and made again after every set-up (a new configure), so
+    new training data are read. Returns the number of components given them."""
     from openmdao.core.component import Component
     n = 0
     for comp in group.system_iter(recurse=True, typ=Component):
-        if not isinstance(comp, om.MetaModelStructuredComp) or "compute" in vars(comp):
+        if not isinstance(comp, om.MetaModelStructuredComp):
             continue
         _install_lazy(comp)
         n += 1
