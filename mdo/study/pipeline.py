@@ -8,10 +8,12 @@ durations). An NLP that does not converge ends the rounds: a finer grid does not
 
 A fallback driver (the study's `nlp.fallback: ipopt`): an NLP the study's optimizer (SLSQP) does not converge
 is solved again, from the same start on the same grid, by IPOPT (mdo.optimize.ipopt), with the adaptive barrier
-update and, if that does not converge either, the monotone one. Starts far from feasible need it: with segments stopped at the edge of the model's domain or a final
-mass at the propellant-depletion floor, the linearised constraints SLSQP works with are inconsistent and it
-stalls at the iteration limit; IPOPT's interior point and restoration phase get out (docs/study-format.md,
-`nlp`). A start SLSQP converges never reaches the fallback, so its result is the same with or without it.
+update and, if that does not converge either, the monotone one. Starts far from feasible need it: with
+segments stopped at the edge of the model's domain the equality constraints' Jacobian loses rank and SLSQP
+stops ("singular matrix C in LSQ subproblem"); with a final mass at the propellant-depletion floor it stalls
+at its iteration limit. IPOPT's interior point and restoration phase get out of most such starts
+(docs/study-format.md, `nlp`). A start SLSQP converges never reaches the fallback, so its result is the same
+with or without it.
 """
 from __future__ import annotations
 
