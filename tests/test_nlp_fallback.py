@@ -56,10 +56,10 @@ def _flown(study, guess):
 
 def test_the_fallback_key_reads_and_defaults_to_none(tmp_path):
     assert _study(tmp_path).nlp.fallback == "none"
-    st = _study(tmp_path, "nlp: {fallback: ipopt, fallback_maxiter: 50, fallback_tol: 1e-4}\n") \
-        if importlib.util.find_spec("cyipopt") else None
-    if st is not None:
-        assert (st.nlp.fallback, st.nlp.fallback_maxiter, st.nlp.fallback_tol) == ("ipopt", 50, 1e-4)
+    st = _study(tmp_path, "nlp: {fallback: ipopt, fallback_maxiter: 50, fallback_tol: 1e-4}\n")
+    assert (st.nlp.fallback, st.nlp.fallback_maxiter, st.nlp.fallback_tol) == ("ipopt", 50, 1e-4)
+    assert pipeline.fallback_available(st) == (importlib.util.find_spec("cyipopt") is not None)
+    if pipeline.fallback_available(st):
         drv = pipeline.fallback_driver(st, mu_strategy="monotone")
         assert (drv.options["max_iter"], drv.options["tol"], drv.options["mu_strategy"]) == (50, 1e-4, "monotone")
     assert pipeline.fallback_driver(_study(tmp_path)) is None

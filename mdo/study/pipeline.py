@@ -18,6 +18,7 @@ with or without it.
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import io
 import logging
 import os
@@ -152,12 +153,29 @@ def solve_round(study: Study, prob, traj, start: dict, label: str = "solve") -> 
 FALLBACK_BARRIERS = ("adaptive", "monotone")
 
 
+_WARNED = set()
+
+
+def fallback_available(study: Study) -> bool:
+    """Whether the study's fallback driver can run here: IPOPT needs the optional extra `ipopt` (cyipopt). Without
+    it the fallback is skipped, with one warning per process, and the study runs as with `fallback: none`."""
+    if study.nlp.fallback == "none":
+        return False
+    if importlib.util.find_spec("cyipopt") is not None:
+        return True
+    if study.nlp.fallback not in _WARNED:
+        _WARNED.add(study.nlp.fallback)
+        _log.warning("the study's NLP fallback %r needs the optional extra 'ipopt' (cyipopt), which is not "
+                     "installed: NLPs SLSQP does not converge are not solved again", study.nlp.fallback)
+    return False
+
+
 def fallback_driver(study: Study, recorder: str | None = None, mu_strategy: str = FALLBACK_BARRIERS[0]):
     """The study's fallback gradient driver (nlp.fallback) with IPOPT's barrier update `mu_strategy`, total
     colouring and, given a path, a recorder of the objective and the design variables (as build_problem records
     the first driver); None without a fallback."""
     n = study.nlp
-    if n.fallback == "none":
+    if n.fallback == "none" or not fallback_available(study):
         return None
     from mdo.optimize.ipopt import IpoptDriver
 
@@ -178,7 +196,7 @@ def _solve_start(study: Study, steps, guess: dict, reshoot: bool, rec: str | Non
     start = single_to_multiple(traj, guess) if reshoot else guess
     outs = [dict(solve_round(study, prob, traj, start, label), driver=study.nlp.optimizer)]
     prob.cleanup()
-    if outs[0]["success"] or study.nlp.fallback == "none":
+    if outs[0]["success"] or not fallback_available(study):
         return outs
     for mu in FALLBACK_BARRIERS:
         _log.info("%s: %s did not converge (%s); solving again with the fallback %s (%s barrier update)", label,

@@ -2,7 +2,6 @@
 aidea, random), the NLP, the certification and the outputs."""
 from __future__ import annotations
 
-import importlib.util
 import os
 
 from mdo.errors import InputError
@@ -107,9 +106,6 @@ def read_nlp(sec: Section):
                  fallback=sec.take("fallback", text(NLP_FALLBACKS), "none"),
                  fallback_maxiter=sec.take("fallback_maxiter", integer(1), 1000),
                  fallback_tol=sec.take("fallback_tol", number(0.0, strict_lower=True), 1e-6))
-    if n.fallback == "ipopt" and importlib.util.find_spec("cyipopt") is None:
-        raise sec.error("fallback", "the IPOPT fallback needs the optional extra 'ipopt' (cyipopt), which is "
-                                    "not installed; install it or use fallback: none")
     sec.done()
     return n
 
