@@ -473,6 +473,15 @@ def test_cli_check_broken_study(case_id, tmp_path, capsys):
     assert case.phrase in line
 
 
+def test_cli_check_prints_the_nlp_fallback(capsys):
+    # the paper's study asks for the IPOPT fallback; the brachistochrone test study does not
+    rc, out, _ = _cli(capsys, "check", str(REPO / "studies" / "ssto_ascent.yaml"))
+    assert rc == 0
+    assert "  nlp: SLSQP, maxiter 300, tol 0.001; fallback IPOPT (maxiter 1000, tol 0.001)" in out.splitlines()
+    rc, out, _ = _cli(capsys, "check", str(BASES["brach"]))
+    assert rc == 0 and "fallback" not in out
+
+
 def test_cli_check_syntax_error(tmp_path, capsys):
     study = tmp_path / "study.yaml"
     study.write_text(_edit(B, [("    segments: 4", "\tsegments: 4")]))

@@ -47,7 +47,10 @@ def describe(study: Study) -> str:
                      f"N_C {a.n_c}")
     if study.random:
         lines.append(f"    random: {study.random.runs} runs from seed {study.random.seed}")
-    lines.append(f"  nlp: {study.nlp.optimizer}, maxiter {study.nlp.maxiter}, tol {study.nlp.tol:g}")
+    n = study.nlp
+    fallback = (f"; fallback IPOPT (maxiter {n.fallback_maxiter}, tol {n.fallback_tol:g})" if n.fallback == "ipopt"
+                else "")
+    lines.append(f"  nlp: {n.optimizer}, maxiter {n.maxiter}, tol {n.tol:g}{fallback}")
     lines.append(f"  outputs: {study.outputs.dir}")
     return "\n".join(lines)
 
