@@ -48,11 +48,11 @@ def __getattr__(name):
 
 def study(strict_phase1_speed=True, steps=None, num_path_points=None, method=None, control_interp=None,
           speed_enforce=None, altitude_enforce=None, bounds_as_constraints=None, maxiter=None, tol=None,
-          fd_in_compute=False) -> Study:
+          fd_in_compute=False, fallback=None) -> Study:
     """The ascent study (a copy), with these settings changed where given: per phase steps and path points,
     the RK method and control interpolation of both phases, how the phase-1 speed and altitude path
-    constraints are enforced ('points' | 'intervals'), bounds_as_constraints, the NLP's maxiter and tol,
-    and the phases' fd_in_compute option."""
+    constraints are enforced ('points' | 'intervals'), bounds_as_constraints, the NLP's maxiter, tol and
+    fallback ('none' | 'ipopt'), and the phases' fd_in_compute option."""
     st = copy.deepcopy(_loaded(bool(strict_phase1_speed)))
     for i, ph in enumerate(st.phases.values()):
         if steps is not None:
@@ -68,6 +68,7 @@ def study(strict_phase1_speed=True, steps=None, num_path_points=None, method=Non
         st.bounds_as_constraints = bool(bounds_as_constraints)
     st.nlp.maxiter = st.nlp.maxiter if maxiter is None else int(maxiter)
     st.nlp.tol = st.nlp.tol if tol is None else float(tol)
+    st.nlp.fallback = st.nlp.fallback if fallback is None else str(fallback)
     if fd_in_compute:
         st.extra["phase_options"] = {"fd_in_compute": True}
     return st

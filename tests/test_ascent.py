@@ -191,7 +191,7 @@ def test_certification_rounds_grow_the_grid_and_stop_at_a_failed_nlp():
     assert not res["certified"]
     # the warm start: the second round needs far fewer evaluations than the first solve (166)
     assert res["round_evals"][1] < 60
-    res = A.solve_certified(max_rounds=3, maxiter=2)
+    res = A.solve_certified(max_rounds=3, maxiter=2, fallback="none")
     assert [steps for steps, _ in res["rounds"]] == [(20, 15)] and not res["certified"]
     assert res["rounds"][0][1][0].startswith("the NLP did not converge")
 
