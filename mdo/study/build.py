@@ -93,6 +93,17 @@ def build_trajectory(study: Study, mode: str = "multiple", steps: tuple[int, ...
     return traj
 
 
+def gradient_driver(driver: Driver, recorder: str | None = None) -> Driver:
+    """A study's gradient driver made ready: total colouring and, given a path, a recorder of the objective
+    and the design variables."""
+    driver.declare_coloring(show_summary=False, show_sparsity=False)
+    if recorder is not None:
+        driver.add_recorder(om.SqliteRecorder(recorder))
+        driver.recording_options["includes"] = ["*objective*"]
+        driver.recording_options["record_desvars"] = True
+    return driver
+
+
 def build_problem(study: Study, mode: str = "multiple", steps: tuple[int, ...] | None = None,
                   driver=True, recorder: str | None = None):
     """(Problem, Trajectory), set up, the study's initial state set. In multiple shooting with driver=True the
@@ -106,13 +117,8 @@ def build_problem(study: Study, mode: str = "multiple", steps: tuple[int, ...] |
         prob.driver = driver
     elif driver and traj.transcription.gradient_nlp:
         n = study.nlp
-        prob.driver = BackoffScipyDriver(optimizer=n.optimizer, maxiter=n.maxiter, tol=n.tol, disp=False)
-        prob.driver.declare_coloring(show_summary=False, show_sparsity=False)
-        if recorder is not None:
-            rec = om.SqliteRecorder(recorder)
-            prob.driver.add_recorder(rec)
-            prob.driver.recording_options["includes"] = ["*objective*"]
-            prob.driver.recording_options["record_desvars"] = True
+        prob.driver = gradient_driver(BackoffScipyDriver(optimizer=n.optimizer, maxiter=n.maxiter, tol=n.tol,
+                                                         disp=False), recorder)
     prob.setup()
     set_initial_state(prob, traj, study)
     return prob, traj

@@ -25,9 +25,8 @@ import os
 import time
 
 import numpy as np
-import openmdao.api as om
 
-from mdo.study.build import build_problem, grown_steps
+from mdo.study.build import build_problem, gradient_driver, grown_steps
 from mdo.study.spec import Study
 from mdo.transcription.guess import get_guess, set_guess, single_to_multiple
 from mdo.transcription.history import history_table
@@ -175,17 +174,12 @@ def fallback_driver(study: Study, recorder: str | None = None, mu_strategy: str 
     colouring and, given a path, a recorder of the objective and the design variables (as build_problem records
     the first driver); None without a fallback."""
     n = study.nlp
-    if n.fallback == "none" or not fallback_available(study):
+    if not fallback_available(study):
         return None
     from mdo.optimize.ipopt import IpoptDriver
 
-    drv = IpoptDriver(max_iter=n.fallback_maxiter, tol=n.fallback_tol, mu_strategy=mu_strategy)
-    drv.declare_coloring(show_summary=False, show_sparsity=False)
-    if recorder is not None:
-        drv.add_recorder(om.SqliteRecorder(recorder))
-        drv.recording_options["includes"] = ["*objective*"]
-        drv.recording_options["record_desvars"] = True
-    return drv
+    return gradient_driver(IpoptDriver(max_iter=n.fallback_maxiter, tol=n.fallback_tol, mu_strategy=mu_strategy),
+                           recorder)
 
 
 def _solve_start(study: Study, steps, guess: dict, reshoot: bool, rec: str | None, label: str) -> list[dict]:
