@@ -152,8 +152,10 @@ def test_global_restart_distances_are_in_the_unit_cube_whatever_the_space():
 
 def test_populations_wait_for_each_other_through_a_global_round():
     seen = []
-    res = aidea(schwefel, [-500] * 3, [500] * 3, preset="mp-aidea", options={"max_evals": 30000}, seed=0,
+    res = aidea(schwefel, [-500] * 3, [500] * 3, preset="mp-aidea", options={"max_evals": 30000}, seed=7,
                 callback=lambda info: seen.append((info["population"], info["iglob"])))
+    # the case needs two whole rounds of the 4 populations; how many rounds a run makes is the seed's luck
+    # (0 to 15 global restarts over seeds 0-11 at this budget), so the seed is one that makes them
     assert res.n_global_restarts >= 8
     # once any population runs after its k-th global restart, no population runs before its k-th again
     levels = [k for _, k in seen]

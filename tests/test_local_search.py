@@ -209,3 +209,38 @@ def test_elastic_mode_with_a_300_element_path_constraint():
     assert res.x == pytest.approx([2.5, 1.5], abs=1e-4)
     assert res.fun == pytest.approx(20.0, abs=1e-3)
     assert res.nfev <= 2000
+
+
+# --- the unconstrained search's rounds: scaled objective, shorter difference steps ----------------
+
+def test_unconstrained_search_descends_a_badly_scaled_quadratic():
+    # f = 1e6 * sum 10^(6 (i-1)/(D-1)) (x_i - 0.3)^2 on [0, 1]^10: minimum 0 at x = 0.3 (by construction).
+    # Unscaled, SLSQP's first bounded subproblem fails on gradients of 1e12 ("Inequality constraints
+    # incompatible") and the search ends where it started.
+    d = 10
+    w = 1e6 * 10.0 ** (6 * np.arange(d) / (d - 1))
+
+    def f(x):
+        return np.sum(w * (x - 0.3) ** 2, axis=1)
+
+    x0 = np.linspace(0.05, 0.95, d)
+    res = local_search(f, x0, f(x0[None])[0], np.zeros(d), np.ones(d), 5000)
+    assert res.nfev <= 5000
+    assert res.fun < 1e-6 * f(x0[None])[0] and res.fun < 1e-3
+    assert np.allclose(res.x, 0.3, atol=1e-4)
+
+
+def test_unconstrained_search_reaches_a_cone_tip_below_the_difference_step():
+    # f = |x - c| (Euclidean) on [0, 1]^10: minimum 0 at c. A central difference of step 6e-6 is flat
+    # near the tip, so a single SLSQP solve stops at 1.6e-5 from this start; the later rounds' shorter
+    # steps go on.
+    d = 10
+    c = np.full(d, 0.4)
+
+    def f(x):
+        return np.linalg.norm(x - c, axis=1)
+
+    x0 = np.linspace(0.1, 0.9, d)
+    res = local_search(f, x0, f(x0[None])[0], np.zeros(d), np.ones(d), 5000)
+    assert res.nfev <= 5000
+    assert res.fun < 1e-6

@@ -64,10 +64,11 @@ def method_name(option) -> str | None:
     raise InputError(f"expected one of True, False, {METHODS}, found {option!r}", key="local_search")
 
 
-def fd_points(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def fd_points(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, step: float = _STEP
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The 2*D points of the gradient stencil, the steps, and per coordinate the scheme (0 central, +1, -1)."""
     d = x.size
-    h = _STEP * np.maximum(1.0, np.abs(x))
+    h = step * np.maximum(1.0, np.abs(x))
     scheme = np.zeros(d, dtype=int)
     scheme[x + h > upper] = -1
     scheme[x - h < lower] = 1
@@ -172,28 +173,59 @@ def local_search(evaluate: Callable, x0: np.ndarray, f0: float, lower: np.ndarra
 
 
 def _slsqp_unconstrained(counted: _Counted, x0, lower, upper, ftol) -> str:
+    """SLSQP on f in rounds from the best point, while a round still gains.
+
+    Each round divides f by its gradient's size at the start point (times the box's width), so that
+    SLSQP's bounded least-squares subproblem sees an O(1) problem: on f of 1e9 with gradients of 1e10
+    it ends at its first step on "Inequality constraints incompatible" (CEC 2014 f1 from a DE point).
+    Each later round also takes a 10 times shorter difference step: a central difference wider than
+    the distance to a kink (Ackley's cone at its minimum) hides the way down, and SLSQP stops about
+    one step from the kink."""
     d = x0.size
-    last = {"x": x0.copy(), "f": counted.best_phi}
+    width = float(np.max(upper - lower)) if np.all(np.isfinite(upper - lower)) else 1.0
+    last = {"x": None, "f": None}
+    stencil = {"x": None, "g": None, "step": None}
 
     def safe(v):
         return np.where(np.isfinite(v), v, _INFEASIBLE)
 
-    def fun(x):
+    def value(x):
         x = np.clip(x, lower, upper)
-        if not np.array_equal(x, last["x"]):
-            last["x"], last["f"] = x.copy(), float(counted(x[None, :])[0][0])
+        if last["x"] is None or not np.array_equal(x, last["x"]):
+            f = counted.best_phi if np.array_equal(x, counted.best_x) else float(counted(x[None, :])[0][0])
+            last["x"], last["f"] = x.copy(), f
         return float(safe(last["f"]))
 
-    def jac(x):
+    def gradient(x, step):
         x = np.clip(x, lower, upper)
-        f_here = fun(x)
-        pts, h, scheme = fd_points(x, lower, upper)
-        pts = np.clip(pts, lower, upper)
-        return fd_gradient(f_here, safe(counted(pts)[0]), h, scheme)
+        if stencil["x"] is None or stencil["step"] != step or not np.array_equal(x, stencil["x"]):
+            f_here = value(x)
+            pts, h, scheme = fd_points(x, lower, upper, step)
+            pts = np.clip(pts, lower, upper)
+            stencil.update(x=x.copy(), step=step, g=fd_gradient(f_here, safe(counted(pts)[0]), h, scheme))
+        return stencil["g"]
 
-    res = minimize(fun, x0, jac=jac, method="SLSQP", bounds=list(zip(lower, upper)),
-                   options={"ftol": ftol, "maxiter": 100 * max(d, 10)})
-    return str(res.message)
+    message, step = "converged", _STEP
+    for _ in range(_POLISH_ROUNDS):
+        start, before = counted.best_x.copy(), counted.best_phi
+        if not np.isfinite(before):
+            scale = 1.0
+        else:
+            scale = 1.0 / max(1.0, float(np.max(np.abs(gradient(start, step)))) * width)
+        res = minimize(lambda x: scale * value(x), start, jac=lambda x: scale * gradient(x, step), method="SLSQP",
+                       bounds=list(zip(lower, upper)),
+                       options={"ftol": max(ftol * scale, _FTOL_FLOOR), "maxiter": 100 * max(d, 10)})
+        message = str(res.message)
+        gained = before - counted.best_phi
+        if not gained > _POLISH_GAIN * max(1.0, abs(counted.best_phi)):
+            break
+        step = max(step * 0.1, _STEP * 1e-3)
+    return message
+
+
+_POLISH_ROUNDS = 6
+_POLISH_GAIN = 1e-12  # relative gain of a round for another one to follow (round-off level)
+_FTOL_FLOOR = 1e-14  # SLSQP's tolerance on the scaled f: ftol on f itself, but not below round-off
 
 
 def _slsqp_constrained(counted: _Counted, layout, x0, lower, upper, ftol, cache=None) -> str:
