@@ -62,7 +62,7 @@ from disciplines.constants import G0
 from mdo.errors import InputError
 from mdo.fmu import FMUComponent
 from mdo.fmu.build import engine_fmu_path
-from mdo.jit import PointKernel, jitable
+from mdo.jit import PointKernel, compile_source, jit_enabled, jitable
 
 #: SABRE-like calibrated surrogate (docs/physics.md); the agreed interface default.
 AB_SABRE = dict(isp_pk=4000.0, mach_pk=4.0, w_mach=5.0, rhov_ref=40.0, n=2.0, k_tau=0.2, mdot_max=50.0)
@@ -273,6 +273,26 @@ def airbreathing_parameters(options) -> dict:
 
 
 THROTTLE_MARGIN = 1e-3  # the engine FMU's tolerance around [0, 1] (ENGINE_THROTTLE_MARGIN of its C model)
+_F8 = np.dtype(float)
+_INSIDE_SOURCE = """
+def inside(mach, throttle, lo, hi):
+    for k in range(mach.shape[0]):
+        if not mach[k] >= 0.0:
+            return False
+        if not (throttle[k] >= lo and throttle[k] <= hi):
+            return False
+    return True
+"""
+_INSIDE = []
+
+
+def _inside_test():
+    """The compiled usual-case test of _InDomain.of (the same decisions as its three reductions, NaN
+    included, at a tenth of their fixed cost on the tens of nodes of a propagation stage); None without numba."""
+    if not _INSIDE:
+        _INSIDE.append(compile_source(_INSIDE_SOURCE, {}, "inside", "propulsion-inside-domain")
+                       if jit_enabled() else None)
+    return _INSIDE[0]
 
 
 class _InDomain:
@@ -289,11 +309,17 @@ class _InDomain:
     @classmethod
     def of(cls, inputs):
         """None if every node is inside the domain already."""
-        mach = np.real(np.asarray(inputs["mach"]))
         tau = inputs["throttle"]
+        # every stage of a propagation comes here: one compiled loop (or three reductions) decides the
+        # usual case; a NaN fails the test and takes the full one below
+        inside = _inside_test()
+        mach_in = inputs["mach"]
+        if inside is not None and type(mach_in) is np.ndarray and type(tau) is np.ndarray \
+                and mach_in.dtype == _F8 and tau.dtype == _F8 and mach_in.ndim == 1 and mach_in.shape == tau.shape:
+            if inside(mach_in, tau, -THROTTLE_MARGIN, 1.0 + THROTTLE_MARGIN):
+                return None
+        mach = np.real(np.asarray(mach_in))
         t = np.real(np.asarray(tau))
-        # every stage of a propagation comes here: three reductions decide the usual case (a NaN makes a
-        # comparison false and takes the full test below)
         if mach.min() >= 0.0 and -THROTTLE_MARGIN <= t.min() and t.max() <= 1.0 + THROTTLE_MARGIN:
             return None
         rev = mach < 0.0  # False for NaN: a NaN goes on to the FMU and comes back NaN

@@ -94,7 +94,15 @@ def _setup(x0, dt, plan, t0):
 
 
 def _outside(k, xi, domain):
-    """(B,) bool: lanes whose rates k are not all finite or whose state xi is out of the domain."""
+    """(B,) bool: lanes whose rates k are not all finite or whose state xi is out of the domain.
+
+    A domain test may carry `outside(k, xi)`, the whole of this test in one call (or None where it does
+    not apply), e.g. compiled (mdo.transcription.validity)."""
+    fused = getattr(domain, "outside", None)
+    if fused is not None:
+        bad = fused(k, xi)
+        if bad is not None:
+            return bad
     bad = ~np.isfinite(k).all(axis=0)
     if domain is not None:
         extra = domain(xi)

@@ -42,7 +42,77 @@ def domain_test(spec, checks_given, ev):
                 if b is not None:
                     bad = b if bad is None else bad | b
         return bad
+
+    domain.outside = _compiled_outside(checks)
     return domain
+
+
+# The propagation tests every step start: rates finite and states (and ODE outputs) in their ranges. On the
+# tens of lanes of a single-shooting search the numpy form is some ten calls of fixed cost a step; compiled,
+# it is one. The same decisions, NaN included: a comparison with NaN is False, so a NaN value is out only
+# through the rates it gives.
+_OUTSIDE_SOURCE = """
+def outside(k, x, rows, lo, hi, y, ylo, yhi):
+    nx, nb = k.shape
+    bad = np.zeros(nb, dtype=np.bool_)
+    for b in range(nb):
+        for i in range(nx):
+            if not np.isfinite(k[i, b]):
+                bad[b] = True
+                break
+        if bad[b]:
+            continue
+        for j in range(rows.shape[0]):
+            v = x[rows[j], b]
+            if v < lo[j] or v > hi[j]:
+                bad[b] = True
+                break
+        if bad[b]:
+            continue
+        for j in range(y.shape[0]):
+            v = y[j, b]
+            if v < ylo[j] or v > yhi[j]:
+                bad[b] = True
+                break
+    return bad
+"""
+
+
+def _compiled_outside(checks):
+    """outside(k, x) -> (B,) bool, the propagator's step test (mdo.propagation.rk._outside: rates k not all
+    finite, or a state of x or an ODE output out of the checks), or None where it does not apply (then the
+    numpy form runs); None without numba."""
+    from mdo.jit import compile_source, jit_enabled
+
+    if not jit_enabled():
+        return None
+    fn = compile_source(_OUTSIDE_SOURCE, {"np": np}, "outside", "validity-outside")
+
+    def limits(part):
+        return (np.array([-np.inf if c[2] is None else float(c[2]) for c in part]),
+                np.array([np.inf if c[3] is None else float(c[3]) for c in part]))
+
+    on_states = [c for c in checks if c[1] is None]
+    on_outputs = [c for c in checks if c[1] is not None]
+    rows = np.array([c[0] for c in on_states], dtype=np.int64)
+    lo, hi = limits(on_states)
+    ylo, yhi = limits(on_outputs)
+    slots = [c[1] for c in on_outputs]
+    f8 = np.dtype(float)
+    none = np.empty((0, 0))
+
+    def outside(k, x):
+        if k.dtype != f8 or x.dtype != f8 or k.ndim != 2 or x.shape != k.shape:
+            return None
+        vals = [d[key] for d, key in slots]
+        if any(type(v) is not np.ndarray or v.dtype != f8 or v.size != k.shape[1] for v in vals):
+            return None
+        if not vals:
+            y = none
+        else:
+            y = vals[0].reshape(1, -1) if len(vals) == 1 else np.array(vals).reshape(len(vals), -1)
+        return fn(k, x, rows, lo, hi, y, ylo, yhi)
+    return outside
 
 
 def impossible_parameters(spec, pvals) -> list[str]:

@@ -1,0 +1,96 @@
+"""The compiled forms of two per-stage tests give the numpy forms' decisions, NaN and inf included.
+
+- the propagator's step test (mdo.propagation.rk._outside): rates finite, states and ODE outputs inside the
+  phase's validity checks (mdo.transcription.validity.domain_test);
+- the engine's usual-case domain test (disciplines.propulsion._InDomain.of: Mach >= 0, throttle within the
+  FMU's margin around [0, 1]).
+"""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from disciplines import propulsion
+from disciplines.propulsion import THROTTLE_MARGIN, _InDomain
+from mdo.jit import jit_enabled
+from mdo.propagation.rk import _outside
+from mdo.transcription.validity import domain_test
+
+pytestmark = pytest.mark.skipif(not jit_enabled(), reason="numba is not installed or MDO_JIT=0")
+
+STATES = ["r", "v", "gamma", "m"]
+
+
+def _domain(outputs):
+    spec = SimpleNamespace(states=[SimpleNamespace(name=n) for n in STATES])
+    ev = SimpleNamespace(output_meta={"h": {}}, output_slot=lambda name: (outputs, name))
+    return domain_test(spec, [("h", -10.0, 1000.0), ("m", 1.0, None), ("v", None, 7.5e3)], ev)
+
+
+def _numpy_outside(k, x, domain):
+    """The numpy form, with the compiled test taken away."""
+    fused, domain.outside = domain.outside, None
+    try:
+        return _outside(k, x, domain)
+    finally:
+        domain.outside = fused
+
+
+def _spoil(rng, a, share=0.1):
+    a = a.copy()
+    pick = rng.random(a.shape) < share
+    a[pick] = rng.choice([np.nan, np.inf, -np.inf], size=int(pick.sum()))
+    return a
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_compiled_step_test_agrees_with_numpy(seed):
+    rng = np.random.default_rng(seed)
+    nb = 40
+    outputs = {"h": rng.uniform(-30.0, 1100.0, nb)}
+    domain = _domain(outputs)
+    assert domain.outside is not None
+    x = np.vstack([rng.uniform(6.3e6, 6.5e6, nb), rng.uniform(-100.0, 8e3, nb), rng.uniform(-1, 1, nb),
+                   rng.uniform(-5.0, 2e5, nb)])
+    k = rng.standard_normal((4, nb))
+    for kk, xx, hh in ((k, x, outputs["h"]), (_spoil(rng, k), x, outputs["h"]),
+                       (k, _spoil(rng, x), _spoil(rng, outputs["h"])), (_spoil(rng, k), _spoil(rng, x), outputs["h"])):
+        outputs["h"] = hh
+        got = domain.outside(kk, xx)
+        assert got is not None
+        want = _numpy_outside(kk, xx, domain)
+        assert got.dtype == bool and np.array_equal(got, want)
+        assert np.array_equal(_outside(kk, xx, domain), want)
+    # the three ranges each decide some lane in this sample, so the test above compares real decisions
+    outputs["h"] = rng.uniform(-30.0, 1100.0, nb)
+    assert _numpy_outside(k, x, domain).any() and not _numpy_outside(k, x, domain).all()
+
+
+def test_compiled_step_test_leaves_other_arrays_to_numpy():
+    outputs = {"h": np.zeros(3, dtype=complex)}
+    domain = _domain(outputs)
+    k, x = np.zeros((4, 3)), np.full((4, 3), 10.0)
+    assert domain.outside(k, x) is None  # a complex ODE output (complex step)
+    outputs["h"] = np.array([0.0, 2000.0, 0.0])
+    assert domain.outside(k.astype(complex), x) is None
+    assert np.array_equal(_outside(k, x, domain), [False, True, False])
+
+
+# usual: the short test passes; unchanged: of() hands the inputs on as they are (a NaN takes the full test,
+# which passes it on to the FMU, whose answer is NaN)
+@pytest.mark.parametrize("mach, throttle, usual, unchanged", [
+    ([0.0, 2.0, 5.0], [0.0, 0.5, 1.0], True, True),
+    ([0.0, 2.0], [-THROTTLE_MARGIN, 1.0 + THROTTLE_MARGIN], True, True),
+    ([-1e-12, 2.0], [0.5, 0.5], False, False),
+    ([1.0, 2.0], [0.5, 1.0 + 2 * THROTTLE_MARGIN], False, False),
+    ([1.0, 2.0], [-2 * THROTTLE_MARGIN, 0.5], False, False),
+    ([np.nan, 2.0], [0.5, 0.5], False, True),
+    ([1.0, 2.0], [0.5, np.nan], False, True),
+])
+def test_engine_domain_usual_case_agrees_with_the_reductions(mach, throttle, usual, unchanged):
+    m, t = np.array(mach), np.array(throttle)
+    inside = propulsion._inside_test()
+    reductions = bool(m.min() >= 0.0 and -THROTTLE_MARGIN <= t.min() and t.max() <= 1.0 + THROTTLE_MARGIN)
+    assert inside(m, t, -THROTTLE_MARGIN, 1.0 + THROTTLE_MARGIN) is reductions is usual
+    dom = _InDomain.of({"mach": m, "throttle": t, "h": np.zeros_like(m)})
+    assert (dom is None) is unchanged
