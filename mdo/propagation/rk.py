@@ -93,6 +93,54 @@ def _setup(x0, dt, plan, t0):
     return x, ah, bh, times, kr, np.empty((nx, nb)), np.empty((nx, nb)), rec
 
 
+# x + sum_q c_q k_q, term by term in order, over the (nx, B) entries: k_q = K[js[q]], c_q per lane (B,)
+_COMBINE_SOURCE = """
+def combine(x, K, js, cs, out):
+    nx, nb = x.shape
+    for i in range(nx):
+        for b in range(nb):
+            v = x[i, b]
+            for q in range(js.shape[0]):
+                v = v + cs[q, b] * K[js[q], i, b]
+            out[i, b] = v
+"""
+# the step's update x <- x + sum_q c_q k_q in place (as combine), and bad[b]: lane b's new state not all finite
+_UPDATE_FINITE_SOURCE = """
+def update_finite(x, K, js, cs, bad):
+    nx, nb = x.shape
+    for b in range(nb):
+        bad[b] = False
+    for i in range(nx):
+        for b in range(nb):
+            v = x[i, b]
+            for q in range(js.shape[0]):
+                v = v + cs[q, b] * K[js[q], i, b]
+            x[i, b] = v
+            if not np.isfinite(v):
+                bad[b] = True
+"""
+_COMBINE = []
+
+
+def _compiled_combine():
+    """The compiled Runge-Kutta combination (above), or None without numba. On the tens of lanes of a
+    single-shooting search numpy's fixed cost per call is what a step costs: two calls per term."""
+    if not _COMBINE:
+        from mdo.jit import compile_source, jit_enabled
+
+        _COMBINE.append(compile_source(_COMBINE_SOURCE, {}, "combine", "rk-combine") if jit_enabled() else None)
+    return _COMBINE[0]
+
+
+def _compiled_update_finite():
+    """update_finite (above), compiled; only asked for once _compiled_combine exists."""
+    if len(_COMBINE) < 2:
+        from mdo.jit import compile_source
+
+        _COMBINE.append(compile_source(_UPDATE_FINITE_SOURCE, {"np": np}, "update_finite", "rk-update-finite"))
+    return _COMBINE[1]
+
+
 def _outside(k, xi, domain):
     """(B,) bool: lanes whose rates k are not all finite or whose state xi is out of the domain.
 
@@ -141,6 +189,16 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
     rec_pos = plan._rec_pos
     fsal = plan.fsal
     multiply, add = np.multiply, np.add
+    combine = None if fsal else _compiled_combine()
+    if combine is not None:
+        # the stage inputs and the step's update x + sum_j (c_j h) k_j as one compiled call each: the same
+        # products and sums in the same order (no fused multiply-add), so the same bits as the numpy form
+        K = kr[0].base
+        stage_terms = [(np.array([j for j, _ in row], dtype=np.int64), np.array([c for _, c in row]))
+                       if row else None for row in ah]
+        update_terms = (np.array([j for j, _ in bh], dtype=np.int64), np.array([c for _, c in bh]))
+        update_finite = _compiled_update_finite()
+        end_bad = np.empty(nb, dtype=bool)
     stage_list = plan._stage_list
     have_first = False
     # Stopping lanes at the edge of the domain (the docstring's second paragraph) is a few checks per
@@ -184,6 +242,9 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
             row = ah[i]
             if i == 0 or not row:
                 xi = x
+            elif combine is not None:
+                combine(x, K, stage_terms[i][0], stage_terms[i][1], xs)
+                xi = xs
             else:
                 j, c = row[0]
                 multiply(c, kr[j], out=xs)
@@ -213,6 +274,12 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
             x, xs = xs, x
             kr[0], kr[s - 1] = kr[s - 1], kr[0]
             have_first = True
+        elif combine is not None:
+            if check:  # the update and the finiteness of the state it gives, in one call
+                update_finite(x, K, update_terms[0], update_terms[1], end_bad)
+                out_end = end_bad
+            else:
+                combine(x, K, update_terms[0], update_terms[1], x)
         else:
             for j, c in bh:
                 multiply(c, kr[j], out=tmp)

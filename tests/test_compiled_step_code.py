@@ -1,5 +1,7 @@
-"""The compiled forms of two per-stage tests give the numpy forms' decisions, NaN and inf included.
+"""The compiled forms of per-step code in the propagation give the numpy forms' results, bit for bit.
 
+- the Runge-Kutta combination x + sum_j (a_ij h) k_j of the stage inputs and the step update
+  (mdo.propagation.rk), with lanes stopped at the domain's edge;
 - the propagator's step test (mdo.propagation.rk._outside): rates finite, states and ODE outputs inside the
   phase's validity checks (mdo.transcription.validity.domain_test);
 - the engine's usual-case domain test (disciplines.propulsion._InDomain.of: Mach >= 0, throttle within the
@@ -13,7 +15,8 @@ import pytest
 from disciplines import propulsion
 from disciplines.propulsion import THROTTLE_MARGIN, _InDomain
 from mdo.jit import jit_enabled
-from mdo.propagation.rk import _outside
+from mdo.propagation import rk
+from mdo.propagation.rk import FixedStepPlan, _outside, propagate_fixed
 from mdo.transcription.validity import domain_test
 
 pytestmark = pytest.mark.skipif(not jit_enabled(), reason="numba is not installed or MDO_JIT=0")
@@ -94,3 +97,44 @@ def test_engine_domain_usual_case_agrees_with_the_reductions(mach, throttle, usu
     assert inside(m, t, -THROTTLE_MARGIN, 1.0 + THROTTLE_MARGIN) is reductions is usual
     dom = _InDomain.of({"mach": m, "throttle": t, "h": np.zeros_like(m)})
     assert (dom is None) is unchanged
+
+
+def _pendulum(x, u, t, out):
+    # a forced pendulum whose damping depends on the control: nonlinear, non-autonomous
+    out[0] = x[1]
+    out[1] = -np.sin(x[0]) - u[0] * x[1] + 0.3 * np.cos(2.0 * t)
+    return out
+
+
+@pytest.mark.parametrize("method", ["rk4", "heun", "bs3"])
+def test_compiled_combination_gives_the_numpy_bits(method, monkeypatch):
+    rng = np.random.default_rng(3)
+    nb, steps = 30, 17
+    plan = FixedStepPlan(method, steps, record=[0, 5, 11, 17])
+    x0 = np.vstack([rng.uniform(-2, 2, nb), rng.uniform(-3, 3, nb)])
+    dt = rng.uniform(0.5, 6.0, nb)
+    u = rng.uniform(0.0, 0.5, (len(plan.tau), 1, nb))
+    domain = _pendulum_domain()
+
+    def run():
+        flown = np.empty(nb, dtype=int)
+        rates = np.empty((2, steps + 1, nb))
+        xf, rec = propagate_fixed(_pendulum, x0, dt, plan, u, t0=0.25, rates=rates, flown=flown, domain=domain)
+        xf2, rec2 = propagate_fixed(_pendulum, x0, dt, plan, u, t0=0.25)
+        return xf, rec, rates, flown, xf2, rec2
+
+    assert rk._compiled_combine() is not None
+    compiled = run()
+    monkeypatch.setattr(rk, "_COMBINE", [None])
+    reference = run()
+    for a, b in zip(compiled, reference):
+        assert np.array_equal(a, b)
+    flown = compiled[3]
+    assert (flown < steps).any() and (flown == steps).any()  # lanes stopped and lanes flown through
+
+
+def _pendulum_domain():
+    # out of the domain past |theta| = 2.5 rad: some of the sampled lanes swing that far
+    def domain(x):
+        return np.abs(x[0]) > 2.5
+    return domain
