@@ -9,7 +9,12 @@ the ascent in single shooting with its state bounds):
 and, measured in the same process, bench_propagation's `traj_per_s_batch20` (single-shooting
 trajectories per second at batch 20 around the heuristic). The last line is one JSON object.
 
-    python benchmarks/bench_aidea_ascent.py [--evals N] [--preset NAME] [--seed S] [--profile]
+    python benchmarks/bench_aidea_ascent.py [--evals N] [--preset NAME] [--seed S] [--reading strict|paper] [--profile]
+    python benchmarks/bench_aidea_ascent.py --evals 120000 --seeds 1-10 [--reading paper]
+
+With --seeds, the runs are made one after the other in this process and only each run's wall time (its
+problem's set-up included, as the study counts it) and CPU time are printed: the time per run on one
+core, so run nothing else meanwhile.
 """
 from __future__ import annotations
 
@@ -39,7 +44,7 @@ def _raw_batch20_rate() -> float:
     return _single_shooting_rate((20, 15), "rk4", 20, 10)
 
 
-def _aidea_run(evals: int, preset: str, seed: int, profile: bool) -> dict:
+def _aidea_run(evals: int, preset: str, seed: int, profile: bool, strict: bool = True) -> dict:
     from disciplines import ascent as A
     from mdo.optimize.driver import AIDEADriver
     from mdo.transcription.guess import set_guess
@@ -48,7 +53,8 @@ def _aidea_run(evals: int, preset: str, seed: int, profile: bool) -> dict:
     from mdo.study.strategies import aidea_problem
 
     # the study's own AIDEA problem: single shooting with the phases' state bounds (Trajectory.bound_states)
-    st = A.study()
+    t_setup = time.perf_counter()
+    st = A.study(strict_phase1_speed=strict)
     prob, traj = aidea_problem(st, AIDEADriver(preset=preset, max_evals=evals, seed=seed, progress=False))
     # the paper's initial state (Table I) and, as the model's design point, the heuristic's
     set_guess(prob, traj, heuristic_guess(traj, A.heuristic_laws(), A.INITIAL).guess)
@@ -74,6 +80,7 @@ def _aidea_run(evals: int, preset: str, seed: int, profile: bool) -> dict:
         prof = cProfile.Profile()
         prof.enable()
     t, c = time.perf_counter(), time.process_time()
+    setup = t - t_setup
     prob.run_driver()
     wall, cpu = time.perf_counter() - t, time.process_time() - c
     if prof is not None:
@@ -83,9 +90,41 @@ def _aidea_run(evals: int, preset: str, seed: int, profile: bool) -> dict:
         pstats.Stats(prof, stream=sys.stderr).sort_stats("tottime").print_stats(25)
     res = prob.driver.aidea_result
     prob.cleanup()
-    return dict(nfev=res.nfev, wall_s=wall, cpu_s=cpu, eval_s=inside["s"], calls=inside["calls"], rows=inside["rows"],
+    return dict(nfev=res.nfev, wall_s=wall, cpu_s=cpu, setup_s=setup, eval_s=inside["s"], calls=inside["calls"], rows=inside["rows"],
                 finite=inside["finite"], ls_evals=res.local_search_evals, n_ls=res.n_local_searches,
                 best=res.fun, n_dim=int(res.x.size), clusters=len(res.clusters))
+
+
+def _seeds(text: str) -> list[int]:
+    """'3' -> [3]; '1-10' -> [1, ..., 10]; '1,4,7' -> [1, 4, 7]."""
+    out = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        out += list(range(int(a), int(b) + 1)) if b else [int(a)]
+    return out
+
+
+def _several(args, seeds) -> int:
+    """One AIDEA run per seed, one after the other: the wall and CPU time of each."""
+    runs = {}
+    for seed in seeds:
+        r = _aidea_run(args.evals, args.preset, seed, False, args.reading == "strict")
+        runs[seed] = r
+        print(f"seed {seed}: {r['wall_s']:.1f} s wall, {r['cpu_s']:.1f} s CPU (set-up before it {r['setup_s']:.1f} s), "
+              f"{r['nfev']} evaluations, "
+              f"best penalised fitness {r['best']:.6g}", flush=True)
+    walls = [r["wall_s"] + r["setup_s"] for r in runs.values()]  # as the study counts a run: set-up included
+    limit = args.target_s
+    print(f"{len(walls)} runs ({args.reading} reading, {args.evals} evaluations each): wall {min(walls):.1f} to "
+          f"{max(walls):.1f} s, mean {np.mean(walls):.1f} s; {sum(w <= limit for w in walls)} of {len(walls)} "
+          f"within {limit:g} s")
+    print(json.dumps({"reading": args.reading, "preset": args.preset, "evals": args.evals,
+                      "wall_s_per_seed": {str(k): round(r["wall_s"] + r["setup_s"], 2) for k, r in runs.items()},
+                      "setup_s_per_seed": {str(k): round(r["setup_s"], 2) for k, r in runs.items()},
+                      "cpu_s_per_seed": {str(k): round(r["cpu_s"], 2) for k, r in runs.items()},
+                      "wall_s_max": round(max(walls), 2), "wall_s_mean": round(float(np.mean(walls)), 2),
+                      f"runs_within_{limit:g}_s": int(sum(w <= limit for w in walls)), "runs": len(walls)}))
+    return 0
 
 
 def main(argv=None):
@@ -93,12 +132,19 @@ def main(argv=None):
     ap.add_argument("--evals", type=int, default=20000, help="evaluation budget of the AIDEA run")
     ap.add_argument("--preset", default="maddock2018")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--seeds", default=None,
+                    help="several runs, one after the other ('1-10', '1,4'): each run's wall and CPU time only")
+    ap.add_argument("--reading", choices=("strict", "paper"), default="strict",
+                    help="the phase-1 speed bound's reading (studies/ssto_ascent.yaml or ssto_ascent_paper.yaml)")
+    ap.add_argument("--target-s", type=float, default=60.0, help="with --seeds: count the runs within this time")
     ap.add_argument("--profile", action="store_true", help="cProfile of the run on stderr")
     args = ap.parse_args(argv)
     warnings.filterwarnings("ignore")
     logging.basicConfig(level=logging.ERROR)
+    if args.seeds is not None:
+        return _several(args, _seeds(args.seeds))
     raw_before = _raw_batch20_rate()
-    r = _aidea_run(args.evals, args.preset, args.seed, args.profile)
+    r = _aidea_run(args.evals, args.preset, args.seed, args.profile, args.reading == "strict")
     raw_after = _raw_batch20_rate()
     raw = max(raw_before, raw_after)  # the quieter of the two measurements around the run
     run_rate = r["nfev"] / r["wall_s"]
