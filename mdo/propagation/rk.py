@@ -104,20 +104,17 @@ def combine(x, K, js, cs, out):
                 v = v + cs[q, b] * K[js[q], i, b]
             out[i, b] = v
 """
-# the step's update x <- x + sum_q c_q k_q in place (as combine), and bad[b]: lane b's new state not all finite
+# the step's update x <- x + sum_q c_q k_q in place (combine), and bad[b]: lane b's new state not all finite
 _UPDATE_FINITE_SOURCE = """
 def update_finite(x, K, js, cs, bad):
+    combine(x, K, js, cs, x)
     nx, nb = x.shape
     for b in range(nb):
         bad[b] = False
-    for i in range(nx):
-        for b in range(nb):
-            v = x[i, b]
-            for q in range(js.shape[0]):
-                v = v + cs[q, b] * K[js[q], i, b]
-            x[i, b] = v
-            if not np.isfinite(v):
+        for i in range(nx):
+            if not np.isfinite(x[i, b]):
                 bad[b] = True
+                break
 """
 _COMBINE = []
 
@@ -137,7 +134,9 @@ def _compiled_update_finite():
     if len(_COMBINE) < 2:
         from mdo.jit import compile_source
 
-        _COMBINE.append(compile_source(_UPDATE_FINITE_SOURCE, {"np": np}, "update_finite", "rk-update-finite"))
+        # the key names combine's source: numba's cache treats the compiled combine it calls as fixed
+        _COMBINE.append(compile_source(_UPDATE_FINITE_SOURCE, {"np": np, "combine": _COMBINE[0]}, "update_finite",
+                                       "rk-update-finite\n" + _COMBINE_SOURCE))
     return _COMBINE[1]
 
 
