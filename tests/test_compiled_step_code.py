@@ -138,3 +138,27 @@ def _pendulum_domain():
     def domain(x):
         return np.abs(x[0]) > 2.5
     return domain
+
+
+@pytest.mark.parametrize("kind", ["max", "min"])
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_interval_peaks_give_the_numpy_bits(kind, seed):
+    from mdo.transcription.peaks import _compiled_peaks, peak
+
+    rng = np.random.default_rng(seed)
+    K, B, stride = 13, 25, 3
+    windows = np.arange((K - 1) // stride)[:, None] * stride + np.arange(stride + 1)[None, :]
+    a = rng.standard_normal((2, K, B))
+    # degenerate pieces: flat (a = b = 0: ties everywhere), linear (A = 0), quadratic (A = 0 only)
+    a[:, 0:2, 0] = 0.0
+    a[0, 3:5, 1], a[1, 3:5, 1] = 1.5, 0.0
+    a[0, 3, 2], a[0, 4, 2], a[1, 3, 2], a[1, 4, 2] = 0.0, 1.0, 1.0, 1.0
+    # non-finite knots and slopes
+    pick = rng.random(a.shape) < 0.03
+    a[pick] = rng.choice([np.nan, np.inf, -np.inf], size=int(pick.sum()))
+    out = np.empty((windows.shape[0], B))
+    _compiled_peaks()(a, windows, 1.0 if kind == "max" else -1.0, out)
+    with np.errstate(all="ignore"):
+        ref = peak(a[0].T, a[1].T, windows, kind)[0].T
+    assert np.array_equal(out, ref, equal_nan=True)
+    assert np.isnan(ref).any() and np.isfinite(ref).any()  # the sample exercises both

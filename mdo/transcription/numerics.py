@@ -81,6 +81,7 @@ class PhaseNumerics:
         self.reduce_lanes, self.reduce_jacobian = self.lane_peaks.reduce_lanes, self.lane_peaks.reduce_jacobian
         self._layouts = {}  # per transcription (layout())
         self._rhs_cache = {}
+        self._domain_cache = {}  # (id(ev), checks) -> (ev, domain test): made once, not at every segment
         self._tangents = None
         #: (name, lower, upper) of states or ODE outputs outside which a lane is stopped (the
         #: phase's validity checks; the Phase shares its list, so later checks apply too)
@@ -152,7 +153,11 @@ class PhaseNumerics:
         return None if np.all(f == 1.0) else f[:, None]
 
     def _domain(self, ev):
-        return domain_test(self.spec, self.domain_checks, ev)
+        key = (id(ev), tuple(tuple(c) for c in self.domain_checks))  # checks added later make a new test
+        hit = self._domain_cache.get(key)
+        if hit is None or hit[0] is not ev:
+            hit = self._domain_cache[key] = (ev, domain_test(self.spec, self.domain_checks, ev))
+        return hit[1]
 
     def param_values(self, overrides: dict | None = None) -> dict:
         vals = {p.name: p.val for p in self.spec.params}

@@ -240,6 +240,85 @@ class LanePeaks:
     def lane_peaks(self, q):
         """Raw knot data q (list per peak of (2, K, B)) -> peaks (npeak, P - 1, B)."""
         out = np.empty((self.npeak, self.npath - 1, q[0].shape[-1] if q else 0))
+        compiled = _compiled_peaks()
         for k, (pk, a) in enumerate(zip(self.peaks, q)):
-            out[k] = peak(a[0].T, a[1].T, self.dense.windows(pk.on_steps), pk.kind)[0].T
+            windows = self.dense.windows(pk.on_steps)
+            if compiled is not None and a.dtype == np.float64:
+                compiled(a, windows, 1.0 if pk.kind == "max" else -1.0, out[k])
+            else:
+                out[k] = peak(a[0].T, a[1].T, windows, pk.kind)[0].T
         return out
+
+
+# peak()'s values for lane data a (2, K, B) -> out (W, B): the same operations as _piece_max and peak, in the
+# same order (argmax ties and NaN included), one compiled loop instead of some forty numpy calls on small arrays
+_PIECE_SOURCE = """
+def piece(v0, v1, s0, s1):
+    a = 2.0 * (v0 - v1) + s0 + s1
+    b = 3.0 * (v1 - v0) - 2.0 * s0 - s1
+    A = 3.0 * a
+    B = 2.0 * b
+    C = s0
+    disc = B * B - 4.0 * A * C
+    sq = np.sqrt(max(disc, 0.0)) if disc == disc else np.nan
+    q = -0.5 * (B + (sq if B >= 0 else -sq))
+    if A != 0:
+        r1 = q / A
+    elif B != 0:
+        r1 = -C / B
+    else:
+        r1 = 0.0
+    r2 = C / q if q != 0 else 0.0
+    best_key = -np.inf
+    best = 0.0
+    for c in range(4):
+        if c == 0:
+            r = 0.0
+        elif c == 1:
+            r = 1.0
+        else:
+            r = r1 if c == 2 else r2
+            if not (np.isfinite(r) and disc >= 0):
+                r = 0.0
+            r = min(max(r, 0.0), 1.0)
+        val = v0 + r * (s0 + r * (b + r * a))
+        key = -np.inf if val != val else val
+        if c == 0 or key > best_key:
+            best_key = key
+            best = r
+    return v0 + best * (s0 + best * (b + best * a))
+"""
+_PEAKS_SOURCE = """
+def peaks(a, windows, sign, out):
+    nw, nk = windows.shape
+    nb = a.shape[2]
+    for w in range(nw):
+        for b in range(nb):
+            best_key = -np.inf
+            best = 0.0
+            for p in range(nk - 1):
+                j0 = windows[w, p]
+                j1 = windows[w, p + 1]
+                val = piece(sign * a[0, j0, b], sign * a[0, j1, b], sign * a[1, j0, b], sign * a[1, j1, b])
+                key = -np.inf if val != val else val
+                if p == 0 or key > best_key:
+                    best_key = key
+                    best = val
+            out[w, b] = sign * best
+"""
+_PEAKS = []
+
+
+def _compiled_peaks():
+    """peaks(a, windows, sign, out) compiled (above), or None without numba."""
+    if not _PEAKS:
+        from mdo.jit import compile_source, jit_enabled
+
+        if jit_enabled():
+            piece = compile_source(_PIECE_SOURCE, {"np": np}, "piece", "interval-peak-piece")
+            # the key names piece's source: numba's cache treats the compiled piece it calls as fixed
+            _PEAKS.append(compile_source(_PEAKS_SOURCE, {"np": np, "piece": piece}, "peaks",
+                                         "interval-peaks\n" + _PIECE_SOURCE))
+        else:
+            _PEAKS.append(None)
+    return _PEAKS[0]
