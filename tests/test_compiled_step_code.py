@@ -5,7 +5,8 @@
 - the propagator's step test (mdo.propagation.rk._outside): rates finite, states and ODE outputs inside the
   phase's validity checks (mdo.transcription.validity.domain_test);
 - the engine's usual-case domain test (disciplines.propulsion._InDomain.of: Mach >= 0, throttle within the
-  FMU's margin around [0, 1]).
+  FMU's margin around [0, 1]);
+- the interval peaks of the lanes (mdo.transcription.peaks.LanePeaks.lane_peaks against peaks.peak).
 """
 from types import SimpleNamespace
 
