@@ -62,7 +62,7 @@ from disciplines.constants import G0
 from mdo.errors import InputError
 from mdo.fmu import FMUComponent
 from mdo.fmu.build import engine_fmu_path
-from mdo.jit import PointKernel, compile_source, jit_enabled, jitable
+from mdo.jit import PointKernel, jitable, lazy_kernel
 
 #: SABRE-like calibrated surrogate (docs/physics.md); the agreed interface default.
 AB_SABRE = dict(isp_pk=4000.0, mach_pk=4.0, w_mach=5.0, rhov_ref=40.0, n=2.0, k_tau=0.2, mdot_max=50.0)
@@ -283,16 +283,9 @@ def inside(mach, throttle, lo, hi):
             return False
     return True
 """
-_INSIDE = []
-
-
-def _inside_test():
-    """The compiled usual-case test of _InDomain.of (the same decisions as its three reductions, NaN
-    included, at a tenth of their fixed cost on the tens of nodes of a propagation stage); None without numba."""
-    if not _INSIDE:
-        _INSIDE.append(compile_source(_INSIDE_SOURCE, {}, "inside", "propulsion-inside-domain")
-                       if jit_enabled() else None)
-    return _INSIDE[0]
+# the compiled usual-case test of _InDomain.of (the same decisions as its three reductions, NaN included, at
+# a tenth of their fixed cost on the tens of nodes of a propagation stage); None without numba
+_inside_test = lazy_kernel(_INSIDE_SOURCE, "inside", "propulsion-inside-domain")
 
 
 class _InDomain:
@@ -318,10 +311,11 @@ class _InDomain:
                 and mach_in.dtype == _F8 and tau.dtype == _F8 and mach_in.ndim == 1 and mach_in.shape == tau.shape:
             if inside(mach_in, tau, -THROTTLE_MARGIN, 1.0 + THROTTLE_MARGIN):
                 return None
-        mach = np.real(np.asarray(mach_in))
-        t = np.real(np.asarray(tau))
-        if mach.min() >= 0.0 and -THROTTLE_MARGIN <= t.min() and t.max() <= 1.0 + THROTTLE_MARGIN:
-            return None
+            mach, t = mach_in, tau
+        else:
+            mach, t = np.real(np.asarray(mach_in)), np.real(np.asarray(tau))
+            if mach.min() >= 0.0 and -THROTTLE_MARGIN <= t.min() and t.max() <= 1.0 + THROTTLE_MARGIN:
+                return None
         rev = mach < 0.0  # False for NaN: a NaN goes on to the FMU and comes back NaN
         out = (t < -THROTTLE_MARGIN) | (t > 1.0 + THROTTLE_MARGIN)
         if not rev.any() and not out.any():

@@ -221,3 +221,28 @@ def compile_source(source: str, namespace: dict, name: str, key: str) -> Callabl
     _log.debug("fused kernel %s: %d lines, %s", name, source.count("\n") + 1,
                "cached on disk" if folder is not None else "in memory")
     return fn
+
+
+def lazy_kernel(source: str, name: str, key: str, namespace: dict | None = None, calls=()) -> Callable:
+    """get() -> the njit function `name` defined by `source`, compiled (compile_source) at the first call
+    and kept; None without numba (or with MDO_JIT=0), so callers keep their numpy form.
+
+    calls: other lazy kernels that `source` calls by their names. Their compiled functions join the
+    namespace, and their sources join the key: numba's cache treats a compiled callee as fixed."""
+    kept: list = []
+
+    def get():
+        if not kept:
+            if not jit_enabled():
+                kept.append(None)
+            else:
+                ns = {"np": np, **(namespace or {})}
+                full_key = key
+                for dep in calls:
+                    ns[dep.kernel_name] = dep()
+                    full_key += "\n" + dep.source
+                kept.append(compile_source(source, ns, name, full_key))
+        return kept[0]
+
+    get.kernel_name, get.source = name, source
+    return get

@@ -124,9 +124,9 @@ def test_compiled_combination_gives_the_numpy_bits(method, monkeypatch):
         xf2, rec2 = propagate_fixed(_pendulum, x0, dt, plan, u, t0=0.25)
         return xf, rec, rates, flown, xf2, rec2
 
-    assert rk._compiled_combine() is not None
+    assert rk._combine() is not None
     compiled = run()
-    monkeypatch.setattr(rk, "_COMBINE", [None])
+    monkeypatch.setattr(rk, "_combine", lambda: None)
     reference = run()
     for a, b in zip(compiled, reference):
         assert np.array_equal(a, b)

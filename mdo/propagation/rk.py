@@ -14,6 +14,7 @@ from typing import Callable
 import numpy as np
 
 from mdo.errors import InputError
+from mdo.jit import lazy_kernel
 from mdo.propagation.tableau import Tableau, get_tableau
 
 # rhs(x (nx, B), u (nu, B) | None, t (B,), out (nx, B)) -> (nx, B)
@@ -116,28 +117,10 @@ def update_finite(x, K, js, cs, bad):
                 bad[b] = True
                 break
 """
-_COMBINE = []
-
-
-def _compiled_combine():
-    """The compiled Runge-Kutta combination (above), or None without numba. On the tens of lanes of a
-    single-shooting search numpy's fixed cost per call is what a step costs: two calls per term."""
-    if not _COMBINE:
-        from mdo.jit import compile_source, jit_enabled
-
-        _COMBINE.append(compile_source(_COMBINE_SOURCE, {}, "combine", "rk-combine") if jit_enabled() else None)
-    return _COMBINE[0]
-
-
-def _compiled_update_finite():
-    """update_finite (above), compiled; only asked for once _compiled_combine exists."""
-    if len(_COMBINE) < 2:
-        from mdo.jit import compile_source
-
-        # the key names combine's source: numba's cache treats the compiled combine it calls as fixed
-        _COMBINE.append(compile_source(_UPDATE_FINITE_SOURCE, {"np": np, "combine": _COMBINE[0]}, "update_finite",
-                                       "rk-update-finite\n" + _COMBINE_SOURCE))
-    return _COMBINE[1]
+# On the tens of lanes of a single-shooting search numpy's fixed cost per call is what a step costs: two
+# calls per term; compiled, one call per combination.
+_combine = lazy_kernel(_COMBINE_SOURCE, "combine", "rk-combine")
+_update_finite = lazy_kernel(_UPDATE_FINITE_SOURCE, "update_finite", "rk-update-finite", calls=(_combine,))
 
 
 def _outside(k, xi, domain):
@@ -188,7 +171,7 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
     rec_pos = plan._rec_pos
     fsal = plan.fsal
     multiply, add = np.multiply, np.add
-    combine = None if fsal else _compiled_combine()
+    combine = None if fsal else _combine()
     if combine is not None:
         # the stage inputs and the step's update x + sum_j (c_j h) k_j as one compiled call each: the same
         # products and sums in the same order (no fused multiply-add), so the same bits as the numpy form
@@ -196,7 +179,7 @@ def propagate_fixed(rhs: RHS, x0: np.ndarray, dt: np.ndarray, plan: FixedStepPla
         stage_terms = [(np.array([j for j, _ in row], dtype=np.int64), np.array([c for _, c in row]))
                        if row else None for row in ah]
         update_terms = (np.array([j for j, _ in bh], dtype=np.int64), np.array([c for _, c in bh]))
-        update_finite = _compiled_update_finite()
+        update_finite = _update_finite()
         end_bad = np.empty(nb, dtype=bool)
     stage_list = plan._stage_list
     have_first = False

@@ -73,7 +73,7 @@ class CubicTable:
     def _interval(grid, x):
         """The grid interval of each x: grid[i] < x <= grid[i + 1], the end intervals beyond the grid
         (OpenMDAO's extrapolation uses the end intervals' polynomials)."""
-        return np.searchsorted(grid[1:-1], x.real, side="left")  # a view: no copy
+        return np.searchsorted(grid[1:-1], x.real, side="left")  # x.real of a real array is a view: no copy
 
     def _weights(self, d, x):
         """(nn, 2, n_d): the weights of dimension d's data at the points x, and their x-derivatives."""

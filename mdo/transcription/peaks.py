@@ -33,6 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mdo.jit import lazy_kernel
+
 
 @dataclass
 class PeakSpec:
@@ -306,19 +308,5 @@ def peaks(a, windows, sign, out):
                     best = val
             out[w, b] = sign * best
 """
-_PEAKS = []
-
-
-def _compiled_peaks():
-    """peaks(a, windows, sign, out) compiled (above), or None without numba."""
-    if not _PEAKS:
-        from mdo.jit import compile_source, jit_enabled
-
-        if jit_enabled():
-            piece = compile_source(_PIECE_SOURCE, {"np": np}, "piece", "interval-peak-piece")
-            # the key names piece's source: numba's cache treats the compiled piece it calls as fixed
-            _PEAKS.append(compile_source(_PEAKS_SOURCE, {"np": np, "piece": piece}, "peaks",
-                                         "interval-peaks\n" + _PIECE_SOURCE))
-        else:
-            _PEAKS.append(None)
-    return _PEAKS[0]
+_piece = lazy_kernel(_PIECE_SOURCE, "piece", "interval-peak-piece")
+_compiled_peaks = lazy_kernel(_PEAKS_SOURCE, "peaks", "interval-peaks", calls=(_piece,))

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from mdo.errors import InputError
+from mdo.jit import lazy_kernel
 
 
 def domain_test(spec, checks_given, ev):
@@ -78,15 +79,16 @@ def outside(k, x, rows, lo, hi, y, ylo, yhi):
 """
 
 
+_outside_kernel = lazy_kernel(_OUTSIDE_SOURCE, "outside", "validity-outside")
+
+
 def _compiled_outside(checks):
     """outside(k, x) -> (B,) bool, the propagator's step test (mdo.propagation.rk._outside: rates k not all
     finite, or a state of x or an ODE output out of the checks), or None where it does not apply (then the
     numpy form runs); None without numba."""
-    from mdo.jit import compile_source, jit_enabled
-
-    if not jit_enabled():
+    fn = _outside_kernel()
+    if fn is None:
         return None
-    fn = compile_source(_OUTSIDE_SOURCE, {"np": np}, "outside", "validity-outside")
 
     def limits(part):
         return (np.array([-np.inf if c[2] is None else float(c[2]) for c in part]),
