@@ -211,6 +211,59 @@ def test_elastic_mode_with_a_300_element_path_constraint():
     assert res.nfev <= 2000
 
 
+# --- the rows a solve hands to SLSQP: the near ones and one guard for the rest --------------------
+
+def test_screen_keeps_the_sides_near_their_bounds_and_guards_the_rest():
+    from mdo.optimize.local_search import _Screen
+    # a: 3 elements in [0, 10] (a quarter of the range is 2.5); b: one-sided, g >= 0; c: an equality
+    lay = PenaltyLayout(["a", "b", "c"], [slice(0, 3), slice(3, 4), slice(4, 5)],
+                        np.array([0.0, 0.0, 0.0, 0.0, -np.inf]), np.array([10.0, 10.0, 10.0, np.inf, np.inf]),
+                        np.array([np.nan, np.nan, np.nan, np.nan, 1.0]), np.zeros(5, bool), 0.0, 10.0)
+    g0 = np.array([1.0, 5.0, 9.5, 100.0, 3.0])
+    sc = _Screen(lay, g0, ~lay.is_equality)
+    # lower sides: slacks 1, 5, 9.5 -> only element 0; b is one-sided and always kept
+    assert sc.lo.tolist() == [0, 3]
+    # upper sides: slacks 9, 5, 0.5 -> only element 2
+    assert sc.hi.tolist() == [2]
+    # the guard: the least of the left-out slacks over the range, 5/10 (element 1's lower side first)
+    assert sc.n_guards == 1
+    assert sc.guard(g0).tolist() == [0.5]
+    dg = np.arange(10.0).reshape(2, 5)  # (D, m)
+    assert sc.guard_jac(g0, dg) == pytest.approx(np.array([[0.1, 0.6]]))
+    # moved: element 0's upper side (slack 1.5 of 10) is now the least and sets the guard
+    g1 = np.array([8.5, 5.0, 9.5, 100.0, 3.0])
+    assert sc.guard(g1).tolist() == [pytest.approx(0.15)]
+    assert sc.guard_jac(g1, dg) == pytest.approx(np.array([[0.0, -0.5]]))
+    # one-sided rows only: all kept, no guard
+    one = PenaltyLayout(["b"], [slice(0, 2)], np.array([0.0, -np.inf]), np.array([np.inf, 1.0]),
+                        np.full(2, np.nan), np.zeros(2, bool), 0.0, 10.0)
+    none = _Screen(one, np.array([50.0, -50.0]), np.ones(2, bool))
+    assert none.lo.tolist() == [0] and none.hi.tolist() == [1]
+    assert none.n_guards == 0 and none.guard(g0).size == 0 and none.guard_jac(g0, dg).shape == (0, 2)
+
+
+def test_a_side_left_out_of_the_subproblem_still_stops_the_search_at_its_bound():
+    # min (x - 3)^2 + y^2 with 2 >= x >= -5 in [-10, 10]^2 from (-4, 1): the lower side (slack 1) goes to
+    # SLSQP, the upper (slack 6, over a quarter of the range 7) only through the guard. The optimum is
+    # on the left-out side, (2, 0); without the guard SLSQP would step past it to x = 3.
+    lay = PenaltyLayout(["x"], [slice(0, 1)], np.array([-5.0]), np.array([2.0]), np.array([np.nan]),
+                        np.zeros(1, bool), 0.0, 100.0)
+    seen = []
+
+    def full(x):
+        f = (x[:, 0] - 3.0) ** 2 + x[:, 1] ** 2
+        g = x[:, :1].copy()
+        seen.append(g.max())
+        return lay(f, g), f, g
+
+    x0 = np.array([-4.0, 1.0])
+    res = local_search(full, x0, full(x0[None])[0][0], -10 * np.ones(2), 10 * np.ones(2), 1000, layout=lay)
+    assert res.x == pytest.approx([2.0, 0.0], abs=1e-5)
+    assert res.fun == pytest.approx(1.0, abs=1e-5)
+    # no trial point crossed the bound by more than a difference step
+    assert max(seen) <= 2.0 + 1e-4
+
+
 # --- the unconstrained search's rounds: scaled objective, shorter difference steps ----------------
 
 def test_unconstrained_search_descends_a_badly_scaled_quadratic():

@@ -235,8 +235,6 @@ def _slsqp_constrained(counted: _Counted, layout, x0, lower, upper, ftol, cache=
     (and its gradient stencil) again."""
     d = x0.size
     eq = layout.is_equality
-    lo_rows = np.flatnonzero(~eq & np.isfinite(layout.lower))
-    hi_rows = np.flatnonzero(~eq & np.isfinite(layout.upper))
     eq_rows = np.flatnonzero(eq)
     cache = {} if cache is None else cache
     point = cache.setdefault("point", {"x": None})
@@ -268,20 +266,23 @@ def _slsqp_constrained(counted: _Counted, layout, x0, lower, upper, ftol, cache=
                         dg=fd_gradient(p["g"], gs, h, scheme))  # (D,), (D, m)
         return grad
 
+    screen = _Screen(layout, at(x0)["shown_g"], ~eq)
+    lo_rows, hi_rows = screen.lo, screen.hi
+
     def cons_ineq(x):
         g = at(x)["shown_g"]
-        return np.concatenate([g[lo_rows] - layout.lower[lo_rows], layout.upper[hi_rows] - g[hi_rows]])
+        return np.concatenate([g[lo_rows] - layout.lower[lo_rows], layout.upper[hi_rows] - g[hi_rows],
+                               screen.guard(g)])
 
     def cons_ineq_jac(x):
-        dg = jacobians(x)["dg"]
-        return np.vstack([dg[:, lo_rows].T, -dg[:, hi_rows].T]) if lo_rows.size + hi_rows.size else \
-            np.empty((0, d))
+        p, dg = at(x), jacobians(x)["dg"]
+        return np.vstack([dg[:, lo_rows].T, -dg[:, hi_rows].T, screen.guard_jac(p["shown_g"], dg)])
 
     def cons_eq(x):
         return at(x)["shown_g"][eq_rows] - layout.equals[eq_rows]
 
     constraints = []
-    if lo_rows.size + hi_rows.size:
+    if lo_rows.size + hi_rows.size + screen.n_guards:
         constraints.append({"type": "ineq", "fun": cons_ineq, "jac": cons_ineq_jac})
     if eq_rows.size:
         constraints.append({"type": "eq", "fun": cons_eq, "jac": lambda x: jacobians(x)["dg"][:, eq_rows].T})
@@ -297,6 +298,53 @@ def _slsqp_constrained(counted: _Counted, layout, x0, lower, upper, ftol, cache=
                                                               upper, ftol, at, jacobians)
 
 
+class _Screen:
+    """The inequality rows a solve hands to SLSQP: those near their bound at its start point, and one guard.
+
+    SLSQP's subproblem is dense, its cost grows with the number of rows, and most of a path-bounded
+    problem's rows are nowhere near their bounds: on the ascent, 780 inequality rows of which the state
+    bounds (seven states at every node, both sides) are 630, and longitude, latitude and heading never come
+    within half their range. As in the active-set strategy of Schittkowski's NLPQL (only the rows with
+    g_j(x_k) <= eps enter the subproblem), a two-sided row's side enters when its slack at the solve's start
+    is under `_SCREEN_FRACTION` of the row's range; one-sided rows always enter. The rows left out are not
+    dropped: one guard row, the smallest of their slacks over their ranges, must stay >= 0, so a step that
+    would cross one of them is cut short by the guard (whose linearisation is then that row's). The best
+    point is still judged by eq. 5 on every row.
+    """
+
+    def __init__(self, layout, g0, candidates):
+        lo = candidates & np.isfinite(layout.lower)
+        hi = candidates & np.isfinite(layout.upper)
+        width = layout.upper - layout.lower
+        two_sided = lo & hi & (width > 0)
+        with np.errstate(invalid="ignore"):
+            far_lo = two_sided & (g0 - layout.lower > _SCREEN_FRACTION * width)
+            far_hi = two_sided & (layout.upper - g0 > _SCREEN_FRACTION * width)
+        self.lo, self.hi = np.flatnonzero(lo & ~far_lo), np.flatnonzero(hi & ~far_hi)
+        self._out_lo, self._out_hi = np.flatnonzero(far_lo), np.flatnonzero(far_hi)
+        self._lower, self._upper = layout.lower, layout.upper
+        self._width = width
+        self.n_guards = int(self._out_lo.size + self._out_hi.size > 0)
+
+    def _slacks(self, g):
+        return np.concatenate([(g[self._out_lo] - self._lower[self._out_lo]) / self._width[self._out_lo],
+                               (self._upper[self._out_hi] - g[self._out_hi]) / self._width[self._out_hi]])
+
+    def guard(self, g) -> np.ndarray:
+        """(n_guards,): the smallest relative slack of the rows left out."""
+        return self._slacks(g).min(keepdims=True) if self.n_guards else np.empty(0)
+
+    def guard_jac(self, g, dg) -> np.ndarray:
+        """(n_guards, D): the gradient of the row that sets the guard, from dg (D, m)."""
+        if not self.n_guards:
+            return np.empty((0, dg.shape[0]))
+        k = int(np.argmin(self._slacks(g)))
+        n_lo = self._out_lo.size
+        j, sign = (self._out_lo[k], 1.0) if k < n_lo else (self._out_hi[k - n_lo], -1.0)
+        return (sign / self._width[j]) * dg[:, j][None, :]
+
+
+_SCREEN_FRACTION = 0.25
 _MAX_SOLVES = 10
 _RETRY_GAIN = 1e-3  # relative gain of the penalty a solve must make for another one to follow
 # messages (of the first solve) after which a fresh solve from the best point may still gain
@@ -346,8 +394,8 @@ def _slsqp_elastic(counted: _Counted, layout, x0, lower, upper, ftol, at, jacobi
     eq = layout.is_equality
     hard_r = np.flatnonzero(eq & layout.continuity)
     soft = ~(eq & layout.continuity)
-    lo_r = np.flatnonzero(soft & ~eq & np.isfinite(layout.lower))
-    hi_r = np.flatnonzero(soft & ~eq & np.isfinite(layout.upper))
+    screen = _Screen(layout, at(x0)["shown_g"], soft & ~eq)
+    lo_r, hi_r = screen.lo, screen.hi
     eq_r = np.flatnonzero(soft & eq)
     (slack_lo, slack_hi, slack_eq), m, w = _elastic_groups(layout, lo_r, hi_r, eq_r)
     d = x0.size
@@ -359,7 +407,8 @@ def _slsqp_elastic(counted: _Counted, layout, x0, lower, upper, ftol, at, jacobi
         x, t = split(z)
         g = at(x)["shown_g"]
         return np.concatenate([g[lo_r] - layout.lower[lo_r] + t[slack_lo], layout.upper[hi_r] - g[hi_r] + t[slack_hi],
-                               g[eq_r] - layout.equals[eq_r] + t[slack_eq], layout.equals[eq_r] - g[eq_r] + t[slack_eq]])
+                               g[eq_r] - layout.equals[eq_r] + t[slack_eq], layout.equals[eq_r] - g[eq_r] + t[slack_eq],
+                               screen.guard(g)])
 
     def cons_hard(z):
         x, _ = split(z)
@@ -378,6 +427,7 @@ def _slsqp_elastic(counted: _Counted, layout, x0, lower, upper, ftol, at, jacobi
             jt = np.zeros((el.size, m))
             jt[np.arange(el.size), sl] = 1.0
             blocks.append(np.hstack([sign * dg[:, el].T, jt]))
+        blocks.append(np.hstack([screen.guard_jac(at(x)["shown_g"], dg), np.zeros((screen.n_guards, m))]))
         return np.vstack(blocks)
 
     # the objective over the largest weight: same minimum, but SLSQP's first quasi-Newton steps (identity
