@@ -43,6 +43,36 @@ _log = logging.getLogger(__name__)
 FAIL_PENALTY = 1.0e12
 
 
+def _distinct_lanes(spec, inp, pn, lanes, pvals, prev_final, fed):
+    """The candidates of one parameter group that phase pn must propagate: (lanes, the distinct ones, for
+    each of lanes its index among them or None when all are distinct, their parameters).
+
+    A gradient stencil in single shooting is 2 D candidates that differ in one variable each: those that
+    differ only in a later phase fly this one exactly alike (the ascent's rocket-phase variables are two
+    thirds of the stencil, and the air-breathing phase two thirds of its propagation cost). Candidates
+    are alike when every input of the phase is bit for bit the same: its own inputs, its parameters, the
+    state it starts from and its initial time. The lanes of a batch are propagated independently, so
+    each distinct one gets the bits it would get alone, and its copies get them too.
+    """
+    m = len(lanes)
+    if m < 2:
+        return lanes, lanes, None, pvals
+    cols = [v[lanes].reshape(m, -1) for k, v in inp.items() if k.startswith(pn + ".")]
+    dynamic = {p.name for p in spec.params if p.dynamic}  # one value per lane; the others are the group's
+    cols += [np.reshape(pvals[k], (m, 1)) for k in dynamic]
+    if prev_final is not None:
+        cols.append(prev_final[:, lanes].T)
+    if fed is not None:
+        cols.append(fed[lanes].reshape(m, 1))
+    key = np.ascontiguousarray(np.concatenate(cols, axis=1))
+    rows = key.view(np.dtype((np.void, key.dtype.itemsize * key.shape[1]))).ravel()
+    _, keep, inv = np.unique(rows, return_index=True, return_inverse=True)
+    if keep.size == m:
+        return lanes, lanes, None, pvals
+    pv = {k: (v[keep] if k in dynamic else v) for k, v in pvals.items()}
+    return lanes, lanes[keep], inv.ravel(), pv
+
+
 class BatchEvaluator:
     def __init__(self, traj):
         self.traj = traj
@@ -159,9 +189,10 @@ class BatchEvaluator:
             if ph.time_comp:  # set_time_options: the phase's own initial time, or the previous phase's end
                 t_init = (inp[f"{pn}.design.t_initial"] if ph.is_first else prev_t_final).reshape(n)
                 fed = t_init if ph.feeds_time else None  # the ODE's 'time' starts there, per candidate
-            for lanes, pvals in groups:
-                a, b, c, d, pk, fr = ph.transcription.batch_propagate(N, inp, pn, lanes, pvals, U, DT, prev_final,
-                                                                      fed)
+            runs = [_distinct_lanes(spec, inp, pn, lanes, pvals, prev_final, fed) for lanes, pvals in groups]
+            for lanes, sub, inv, pv_sub in runs:
+                res = ph.transcription.batch_propagate(N, inp, pn, sub, pv_sub, U, DT, prev_final, fed)
+                a, b, c, d, pk, fr = res if inv is None else (None if v is None else v[..., inv] for v in res)
                 X0[:, :, lanes], XF[:, :, lanes], XP[..., lanes], UP[..., lanes] = a, b, c, d
                 FR[:, lanes] = fr
                 if N.npeak:
@@ -192,7 +223,11 @@ class BatchEvaluator:
             out[f"{pn}.propagate.path:time"] = out[f"{pn}.propagate.path:time_phase"] + (
                 spec.initial_time if fed is None else fed[:, None])
             # ODE outputs at the path points, for every output the ODE has
-            ev_out = self._path_ode(N, XP, UP, pv_all, groups, n, DT, fed)
+            ev_out = self._path_ode(N, XP, UP, pv_all, [(sub, pv_sub) for _, sub, _, pv_sub in runs], n, DT, fed)
+            for lanes, sub, inv, _ in runs:
+                if inv is not None:
+                    for arr in ev_out.values():
+                        arr[lanes] = arr[sub[inv]]
             for abs_rel, arr in ev_out.items():
                 out[f"{pn}.ode.{abs_rel}"] = arr
             for prom, meta in N.cache.get(2).output_meta.items():
@@ -246,7 +281,7 @@ class BatchEvaluator:
     @staticmethod
     def _path_ode(N, XP, UP, pv_all, groups, n, DT, fed=None):
         ev_all = {}
-        if len(groups) == 1:
+        if len(groups) == 1 and len(groups[0][0]) == n:
             # every candidate in one evaluation: a copy of each output is all that is needed
             (lanes, pvals), = groups
             with N.fed_initial_time(None if fed is None else fed[lanes]):
@@ -258,8 +293,8 @@ class BatchEvaluator:
             with N.fed_initial_time(None if fed is None else fed[lanes]):
                 ev = N.path_evaluation(XP[..., lanes], UP[..., lanes], pvals, DT[lanes])
             for abs_rel in ev.abs_outputs:
-                arr = ev_all.setdefault(abs_rel, np.empty((n, N.nseg * N.npath)))
-                arr[lanes] = np.asarray(ev.abs_output(abs_rel)).reshape(len(lanes), -1)
+                v = np.asarray(ev.abs_output(abs_rel)).reshape(len(lanes), -1)
+                ev_all.setdefault(abs_rel, np.empty((n, v.shape[1])))[lanes] = v
         return ev_all
 
     # ---------------------------------------------------------------- responses
