@@ -229,7 +229,8 @@ _FTOL_FLOOR = 1e-14  # SLSQP's tolerance on the scaled f: ftol on f itself, but 
 
 
 def _slsqp_constrained(counted: _Counted, layout, x0, lower, upper, ftol, cache=None) -> str:
-    """SLSQP on f with layout's constraints: ineq rows g - lower >= 0, upper - g >= 0; eq rows g - equals = 0.
+    """SLSQP on f with layout's constraints: ineq rows g - lower >= 0, upper - g >= 0 (those `_Screen` keeps, and
+    its guard for the others); eq rows g - equals = 0.
 
     cache: a dict kept between calls, so that a solve restarted at the last point does not evaluate it
     (and its gradient stencil) again."""
