@@ -1,4 +1,5 @@
 """BackoffScipyDriver: SLSQP backs off from points where the model raises AnalysisError."""
+import numpy as np
 import openmdao.api as om
 import pytest
 
@@ -57,3 +58,56 @@ def test_other_exceptions_still_propagate():
     p.setup()
     with pytest.raises(RuntimeError, match="a bug"):
         p.run_driver()
+
+
+def _constrained(driver):
+    """Equalities, double- and one-sided inequalities, a linear constraint and an indexed one, all active or
+    near: SLSQP sees every kind of element OpenMDAO's driver makes."""
+    p = om.Problem(reports=False)
+    p.model.add_subsystem("c", om.ExecComp(
+        ["f = (x[0] - 1)**2 + (x[1] - 2)**2 + (x[2] - 3)**2 + x[0] * x[1]", "s = x[0] + x[1] + x[2]",
+         "q = x**2", "d = x[0] - x[2]", "lin = 2 * x[0] - x[1]", "cube = x**3"],
+        x={"shape": 3}, q={"shape": 3}, cube={"shape": 3}), promotes=["*"])
+    p.model.add_design_var("x", lower=-10.0, upper=10.0)
+    p.model.add_objective("f")
+    p.model.add_constraint("s", equals=3.0)
+    p.model.add_constraint("q", lower=-1.0, upper=[4.0, 9.0, 2.0])
+    p.model.add_constraint("d", upper=0.5)
+    p.model.add_constraint("x", indices=[1], lower=-1.0, alias="x1_floor")
+    p.model.add_constraint("lin", upper=1.0, linear=True)
+    p.model.add_constraint("cube", indices=[0, 2], lower=-50.0, ref=10.0)
+    p.driver = driver
+    p.setup()
+    p.set_val("x", [0.3, 0.4, 0.5])
+    return p
+
+
+def test_merged_constraints_give_slsqp_the_same_steps(monkeypatch):
+    import openmdao.drivers.scipy_optimizer as so
+    import scipy.optimize
+
+    plain = _constrained(om.ScipyOptimizeDriver(optimizer="SLSQP", tol=1e-12, disp=False))
+    plain.run_driver()
+    handed = []
+
+    def spy(*args, constraints=(), **kwargs):
+        handed.append(constraints)
+        return scipy.optimize.minimize(*args, constraints=constraints, **kwargs)
+
+    monkeypatch.setattr(so, "minimize", spy)
+    merged = _constrained(BackoffScipyDriver(optimizer="SLSQP", tol=1e-12, disp=False))
+    merged.run_driver()
+    # one equality block and one inequality block instead of 1 + 2*3 + 1 + 1 + 1 + 2 elements
+    assert [c["type"] for c in handed[0]] == ["eq", "ineq"]
+    assert len(handed[0][0]["fun"](merged.driver.get_design_var_values()["x"])) == 1
+    assert plain.driver.result.success and merged.driver.result.success
+    assert merged.driver._scipy_optimize_result.nit == plain.driver._scipy_optimize_result.nit
+    assert merged.get_val("x").tolist() == plain.get_val("x").tolist()  # bit for bit
+    assert merged.get_val("f")[0] == plain.get_val("f")[0]
+    # the optimum honours every constraint
+    x = merged.get_val("x")
+    assert x.sum() == pytest.approx(3.0, abs=1e-9)
+    assert np.all(x ** 2 <= np.array([4.0, 9.0, 2.0]) + 1e-9)
+    assert x[0] - x[2] <= 0.5 + 1e-9 and 2 * x[0] - x[1] <= 1.0 + 1e-9 and x[1] >= -1.0 - 1e-9
+    # OpenMDAO's module is left as it was
+    assert so.minimize is spy
