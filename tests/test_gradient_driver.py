@@ -111,3 +111,61 @@ def test_merged_constraints_give_slsqp_the_same_steps(monkeypatch):
     assert x[0] - x[2] <= 0.5 + 1e-9 and 2 * x[0] - x[1] <= 1.0 + 1e-9 and x[1] >= -1.0 - 1e-9
     # OpenMDAO's module is left as it was
     assert so.minimize is spy
+
+
+def _rosenbrock(restarts):
+    p = om.Problem(reports=False)
+    p.model.add_subsystem("c", om.ExecComp("f = (1 - x)**2 + 100 * (y - x**2)**2"), promotes=["*"])
+    p.model.add_design_var("x", lower=-5.0, upper=5.0)
+    p.model.add_design_var("y", lower=-5.0, upper=5.0)
+    p.model.add_objective("f")
+    # a loose tol: SLSQP declares success on a small step half way along the valley
+    p.driver = BackoffScipyDriver(optimizer="SLSQP", tol=0.1, disp=False, restarts=restarts)
+    p.setup()
+    p.set_val("x", -1.2)
+    p.set_val("y", 1.0)
+    p.run_driver()
+    return p
+
+
+def test_a_restart_from_an_early_stop_goes_on_down():
+    once, again, more = _rosenbrock(0), _rosenbrock(1), _rosenbrock(5)
+    assert once.driver.result.success and again.driver.result.success and more.driver.result.success
+    f0, f1, f5 = (float(p.get_val("f")[0]) for p in (once, again, more))
+    assert f0 > 1.0  # the early stop, far from the minimum f = 0 at (1, 1)
+    assert f0 - f1 > 0.1  # the restart gains more than tol
+    assert f5 <= f1
+    # the evaluations of every solve are counted
+    assert again.driver.result.model_evals > once.driver.result.model_evals
+
+
+def test_a_restart_that_fails_leaves_the_solution_it_started_from(monkeypatch):
+    first = _rosenbrock(0)
+    x0, f0 = first.get_val("x").copy(), float(first.get_val("f")[0])
+    p = om.Problem(reports=False)
+    p.model.add_subsystem("c", om.ExecComp("f = (1 - x)**2 + 100 * (y - x**2)**2"), promotes=["*"])
+    p.model.add_design_var("x", lower=-5.0, upper=5.0)
+    p.model.add_design_var("y", lower=-5.0, upper=5.0)
+    p.model.add_objective("f")
+    p.driver = BackoffScipyDriver(optimizer="SLSQP", tol=0.1, disp=False, restarts=1)
+    p.setup()
+    p.set_val("x", -1.2)
+    p.set_val("y", 1.0)
+    solve = p.driver._solve
+    calls = []
+
+    def second_goes_astray():
+        calls.append(1)
+        if len(calls) == 1:
+            return solve()
+        # the restart fails and leaves the model somewhere worse
+        p.set_val("x", 4.0)
+        p.run_model()
+        return True
+
+    monkeypatch.setattr(p.driver, "_solve", second_goes_astray)
+    p.run_driver()
+    assert len(calls) == 2
+    assert p.driver.result.success
+    assert p.get_val("x").tolist() == x0.tolist()
+    assert float(p.get_val("f")[0]) == f0  # the model was run at the restored point

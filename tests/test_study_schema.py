@@ -212,6 +212,8 @@ CASES = [
     Broken("nlp-maxiter-zero", B, [("maxiter: 200", "maxiter: 0")], "nlp.maxiter", "an integer >= 1 expected",
            "nlp:"),
     Broken("nlp-tol-zero", B, [("tol: 1e-8", "tol: 0")], "nlp.tol", "a value > 0 expected, found 0", "nlp:"),
+    Broken("nlp-restarts-negative", B, [("tol: 1e-8", "tol: 1e-8, restarts: -1")], "nlp.restarts",
+           "an integer >= 0 expected, found -1", "nlp:"),
     Broken("tolerance-negative", B, [("{x: 1 mm,", "{x: -1 mm,")], "certification.final_tolerances.x",
            "a value > 0 m expected", "final_tolerances"),
     # --- the ODE -------------------------------------------------------------------------------------
@@ -533,3 +535,17 @@ def test_cli_subprocess_broken_study(tmp_path):
     line = _one_error_line(proc.stderr)
     assert line == (f"mdo: error: file {study}, line {line_of(study.read_text(), '  p0:')}, key phases.p0.segments: "
                     "missing key 'segments' in phases.p0")
+
+
+def test_nlp_restarts_reach_the_driver_and_the_check(tmp_path, capsys):
+    from mdo.study.build import build_problem
+
+    p = tmp_path / "restarts.yaml"
+    p.write_text(_edit(B, [("tol: 1e-8", "tol: 1e-8, restarts: 2")]))
+    study = load(p)
+    assert study.nlp.restarts == 2
+    prob, _ = build_problem(study)
+    assert prob.driver.options["restarts"] == 2
+    rc, out, _ = _cli(capsys, "check", str(p))
+    assert rc == 0 and ", 2 restart(s) from its solution" in out
+    assert load(BASES["brach"]).nlp.restarts == 0  # the default: one solve

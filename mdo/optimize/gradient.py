@@ -45,10 +45,38 @@ class BackoffScipyDriver(om.ScipyOptimizeDriver):
         self.options.declare("failure_margin", default=1e6, lower=0.0,
                              desc="added to the last good (scaled) objective at a point where the model "
                                   "raised AnalysisError")
+        self.options.declare("restarts", default=0, types=int, lower=0,
+                             desc="after a solve that succeeds, solve again from its solution (a fresh "
+                                  "quasi-Newton model) up to this many times, while a solve still lowers the "
+                                  "scaled objective by more than tol")
 
     def run(self):
         self.failed_evaluations = 0
         self._last_good = None
+        fail = self._solve()
+        for _ in range(self.options["restarts"]):
+            if fail or self._scipy_optimize_result is None:
+                break
+            before, x_before = float(self._scipy_optimize_result.fun), self.get_design_var_values()
+            counts = (self.result.model_evals, self.result.deriv_evals, self.result.model_time,
+                      self.result.deriv_time)
+            again = self._solve()
+            r = self.result
+            r.model_evals, r.deriv_evals, r.model_time, r.deriv_time = (
+                a + b for a, b in zip(counts, (r.model_evals, r.deriv_evals, r.model_time, r.deriv_time)))
+            after = float(self._scipy_optimize_result.fun)
+            if again or not after <= before:  # the restart went wrong: back to the solution it started from
+                for name, value in x_before.items():
+                    self._set_design_var(name, value)
+                self._run_solve_nonlinear()
+                break
+            log.debug("SLSQP restarted from its solution: objective %.10g -> %.10g", before, after)
+            if before - after <= self.options["tol"]:
+                break
+        return fail
+
+    def _solve(self):
+        """One SLSQP run (any other optimizer: the base driver's run); True if it failed."""
         if self.options["optimizer"] != "SLSQP":
             return super().run()
         # OpenMDAO's run builds the per-element constraints and calls its module's `minimize`: that call

@@ -118,7 +118,7 @@ def build_problem(study: Study, mode: str = "multiple", steps: tuple[int, ...] |
     elif driver and traj.transcription.gradient_nlp:
         n = study.nlp
         prob.driver = gradient_driver(BackoffScipyDriver(optimizer=n.optimizer, maxiter=n.maxiter, tol=n.tol,
-                                                         disp=False), recorder)
+                                                         restarts=n.restarts, disp=False), recorder)
     prob.setup()
     set_initial_state(prob, traj, study)
     return prob, traj

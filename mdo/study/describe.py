@@ -50,7 +50,8 @@ def describe(study: Study) -> str:
     n = study.nlp
     fallback = (f"; fallback IPOPT (maxiter {n.fallback_maxiter}, tol {n.fallback_tol:g})" if n.fallback == "ipopt"
                 else "")
-    lines.append(f"  nlp: {n.optimizer}, maxiter {n.maxiter}, tol {n.tol:g}{fallback}")
+    restarts = f", {n.restarts} restart(s) from its solution" if n.restarts else ""
+    lines.append(f"  nlp: {n.optimizer}, maxiter {n.maxiter}, tol {n.tol:g}{restarts}{fallback}")
     lines.append(f"  outputs: {study.outputs.dir}")
     return "\n".join(lines)
 

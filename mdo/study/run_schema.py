@@ -103,6 +103,7 @@ def read_nlp(sec: Section):
     n = NLPStudy(optimizer=sec.take("optimizer", text(("SLSQP",)), "SLSQP"),
                  maxiter=sec.take("maxiter", integer(1), 300),
                  tol=sec.take("tol", number(0.0, strict_lower=True), 1e-3),
+                 restarts=sec.take("restarts", integer(0), 0),
                  fallback=sec.take("fallback", text(NLP_FALLBACKS), "none"),
                  fallback_maxiter=sec.take("fallback_maxiter", integer(1), 1000),
                  fallback_tol=sec.take("fallback_tol", number(0.0, strict_lower=True), 1e-6))

@@ -96,6 +96,7 @@ class NLPStudy:
     optimizer: str = "SLSQP"
     maxiter: int = 300
     tol: float = 1e-3
+    restarts: int = 0  # SLSQP solved again from its solution while that still gains more than tol
     fallback: str = "none"  # "ipopt": an NLP the optimizer does not converge is solved again by IPOPT
     fallback_maxiter: int = 1000
     fallback_tol: float = 1e-6
