@@ -113,10 +113,10 @@ def test_merged_constraints_give_slsqp_the_same_steps(monkeypatch):
     assert so.minimize is spy
 
 
-def _rosenbrock(restarts):
+def _rosenbrock(restarts, **x_scaling):
     p = om.Problem(reports=False)
     p.model.add_subsystem("c", om.ExecComp("f = (1 - x)**2 + 100 * (y - x**2)**2"), promotes=["*"])
-    p.model.add_design_var("x", lower=-5.0, upper=5.0)
+    p.model.add_design_var("x", lower=-5.0, upper=5.0, **x_scaling)
     p.model.add_design_var("y", lower=-5.0, upper=5.0)
     p.model.add_objective("f")
     # a loose tol: SLSQP declares success on a small step half way along the valley
@@ -140,11 +140,12 @@ def test_a_restart_from_an_early_stop_goes_on_down():
 
 
 def test_a_restart_that_fails_leaves_the_solution_it_started_from(monkeypatch):
-    first = _rosenbrock(0)
+    first = _rosenbrock(0, ref=3.0, ref0=-1.0)
     x0, f0 = first.get_val("x").copy(), float(first.get_val("f")[0])
     p = om.Problem(reports=False)
     p.model.add_subsystem("c", om.ExecComp("f = (1 - x)**2 + 100 * (y - x**2)**2"), promotes=["*"])
-    p.model.add_design_var("x", lower=-5.0, upper=5.0)
+    # driver scaling and units on the design variables: restored in the model's own units and scale
+    p.model.add_design_var("x", lower=-5.0, upper=5.0, ref=3.0, ref0=-1.0)
     p.model.add_design_var("y", lower=-5.0, upper=5.0)
     p.model.add_objective("f")
     p.driver = BackoffScipyDriver(optimizer="SLSQP", tol=0.1, disp=False, restarts=1)

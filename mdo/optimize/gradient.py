@@ -57,7 +57,9 @@ class BackoffScipyDriver(om.ScipyOptimizeDriver):
         for _ in range(self.options["restarts"]):
             if fail or self._scipy_optimize_result is None:
                 break
-            before, x_before = float(self._scipy_optimize_result.fun), self.get_design_var_values()
+            # model units: OpenMDAO's _set_design_var sets the value as it is (the unscaling is in _set_design_vars)
+            before = float(self._scipy_optimize_result.fun)
+            x_before = {k: np.copy(v) for k, v in self.get_design_var_values(driver_scaling=False).items()}
             counts = (self.result.model_evals, self.result.deriv_evals, self.result.model_time,
                       self.result.deriv_time)
             again = self._solve()
