@@ -13,9 +13,15 @@ line search sees a much worse merit value and shortens the step. Any other excep
 accepted points), still propagate as before.
 
 It also hands SLSQP its constraints as two vector functions (the equalities and the inequalities)
-instead of OpenMDAO's one scalar function per constraint element: with a few hundred elements
-(multiple-shooting defects, path constraints) SciPy's calls of those functions cost more than a
-model evaluation. The vectors hold the same values in the same order, so SLSQP takes the same steps.
+instead of OpenMDAO's one scalar function per constraint element: with hundreds of elements
+(multiple-shooting defects, path constraints) SciPy's calls of those functions were about a tenth of
+a solve of dymos's climb (profiled). The vectors hold the same values in the same order, so SLSQP
+takes the same steps.
+
+Option `restarts`: SLSQP stops when a step changes the objective by less than `tol`, which a poor
+quasi-Newton model can make happen far from the optimum (on the ascent, 100 to 250 kg above it from
+some starts). With restarts > 0 a successful solve is followed by another from its solution, with a
+fresh model, while that still gains more than `tol`.
 """
 from __future__ import annotations
 
@@ -32,7 +38,8 @@ class BackoffScipyDriver(om.ScipyOptimizeDriver):
     """`ScipyOptimizeDriver` whose objective treats an `AnalysisError` as a failed, worse point.
 
     Option `failure_margin` (driver-scaled objective units) is added to the last good objective
-    at a failed point. `failed_evaluations` counts the failed points of the last run.
+    at a failed point. `failed_evaluations` counts the failed points of the last run. Option
+    `restarts`: see the module docstring; `result` counts the evaluations of every solve.
     """
 
     def __init__(self, **kwargs):
