@@ -185,7 +185,9 @@ class Brachistochrone:
     grid_dymos = (10, 3)
     grid_ours = (10, 3, 4)
     grid_quick = (4, 3, 4)
-    control_interp = "pchip"
+    # linear, as on the climb: with pchip IPOPT needed 29 iterations (1.07-1.09 of dymos's time), with
+    # linear 19 (0.77), the same t_f to 5e-9
+    control_interp = "linear"
     STATES = {"x": ((0.0, 10.0), "m"), "y": ((10.0, 5.0), "m"), "v": ((0.0, 9.9), "m/s")}
     CONTROLS = {"theta": ((5.0, 100.5), "deg")}
     DURATION = 2.0
