@@ -51,7 +51,8 @@ def describe(study: Study) -> str:
     fallback = (f"; fallback IPOPT (maxiter {n.fallback_maxiter}, tol {n.fallback_tol:g})" if n.fallback == "ipopt"
                 else "")
     restarts = f", {n.restarts} restart(s) from its solution" if n.restarts else ""
-    lines.append(f"  nlp: {n.optimizer}, maxiter {n.maxiter}, tol {n.tol:g}{restarts}{fallback}")
+    polish = f"; polish IPOPT (tol {n.polish_tol:g})" if n.polish == "ipopt" else ""
+    lines.append(f"  nlp: {n.optimizer}, maxiter {n.maxiter}, tol {n.tol:g}{restarts}{fallback}{polish}")
     lines.append(f"  outputs: {study.outputs.dir}")
     return "\n".join(lines)
 

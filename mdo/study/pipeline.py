@@ -14,6 +14,11 @@ stops ("singular matrix C in LSQ subproblem"); with a final mass at the propella
 at its iteration limit. IPOPT's interior point and restoration phase get out of most such starts
 (docs/study-format.md, `nlp`). A start SLSQP converges never reaches the fallback, so its result is the same
 with or without it.
+
+A polish (`nlp.polish: ipopt`): an NLP SLSQP does converge is solved again by IPOPT from SLSQP's solution at
+`nlp.polish_tol`. SLSQP's test is on the step's change in the objective, with the constraints met to its tol;
+IPOPT's is on the optimality conditions. The polished solution is the round's if IPOPT converges; otherwise
+SLSQP's stays.
 """
 from __future__ import annotations
 
@@ -155,31 +160,36 @@ FALLBACK_BARRIERS = ("adaptive", "monotone")
 _WARNED = set()
 
 
-def fallback_available(study: Study) -> bool:
-    """Whether the study's fallback driver can run here: IPOPT needs the optional extra `ipopt` (cyipopt). Without
-    it the fallback is skipped, with one warning per process, and the study runs as with `fallback: none`."""
-    if study.nlp.fallback == "none":
+def fallback_available(study: Study, role: str = "fallback") -> bool:
+    """Whether the study's fallback (or, role 'polish', its polish) driver can run here: IPOPT needs the optional
+    extra `ipopt` (cyipopt). Without it that step is skipped, with one warning per process, and the study runs as
+    with `none`."""
+    kind = study.nlp.fallback if role == "fallback" else study.nlp.polish
+    if kind == "none":
         return False
     if importlib.util.find_spec("cyipopt") is not None:
         return True
-    if study.nlp.fallback not in _WARNED:
-        _WARNED.add(study.nlp.fallback)
-        _log.warning("the study's NLP fallback %r needs the optional extra 'ipopt' (cyipopt), which is not "
-                     "installed: NLPs SLSQP does not converge are not solved again", study.nlp.fallback)
+    if (role, kind) not in _WARNED:
+        _WARNED.add((role, kind))
+        what = "NLPs SLSQP does not converge are not solved again" if role == "fallback" else \
+            "SLSQP's solutions are not polished"
+        _log.warning("the study's NLP %s %r needs the optional extra 'ipopt' (cyipopt), which is not installed: %s",
+                     role, kind, what)
     return False
 
 
-def fallback_driver(study: Study, recorder: str | None = None, mu_strategy: str = FALLBACK_BARRIERS[0]):
-    """The study's fallback gradient driver (nlp.fallback) with IPOPT's barrier update `mu_strategy`, total
-    colouring and, given a path, a recorder of the objective and the design variables (as build_problem records
-    the first driver); None without a fallback."""
+def fallback_driver(study: Study, recorder: str | None = None, mu_strategy: str = FALLBACK_BARRIERS[0],
+                    tol: float | None = None):
+    """The study's fallback gradient driver (nlp.fallback) with IPOPT's barrier update `mu_strategy` (and `tol`,
+    default nlp.fallback_tol), total colouring and, given a path, a recorder of the objective and the design
+    variables (as build_problem records the first driver); None without a fallback."""
     n = study.nlp
-    if not fallback_available(study):
+    if not (fallback_available(study) or fallback_available(study, "polish")):
         return None
     from mdo.optimize.ipopt import IpoptDriver
 
-    return gradient_driver(IpoptDriver(max_iter=n.fallback_maxiter, tol=n.fallback_tol, mu_strategy=mu_strategy),
-                           recorder)
+    return gradient_driver(IpoptDriver(max_iter=n.fallback_maxiter, tol=n.fallback_tol if tol is None else tol,
+                                       mu_strategy=mu_strategy), recorder)
 
 
 def _solve_start(study: Study, steps, guess: dict, reshoot: bool, rec: str | None, label: str) -> list[dict]:
@@ -190,7 +200,15 @@ def _solve_start(study: Study, steps, guess: dict, reshoot: bool, rec: str | Non
     start = single_to_multiple(traj, guess) if reshoot else guess
     outs = [dict(solve_round(study, prob, traj, start, label), driver=study.nlp.optimizer)]
     prob.cleanup()
-    if outs[0]["success"] or not fallback_available(study):
+    if outs[0]["success"]:
+        if fallback_available(study, "polish"):
+            prec = None if rec is None else rec[:-len(".sql")] + "_polish.sql"
+            prob, traj = build_problem(study, "multiple", steps=steps,
+                                       driver=fallback_driver(study, prec, "monotone", study.nlp.polish_tol))
+            outs.append(dict(solve_round(study, prob, traj, outs[0]["solution"], label), driver="ipopt polish"))
+            prob.cleanup()
+        return outs
+    if not fallback_available(study):
         return outs
     for mu in FALLBACK_BARRIERS:
         _log.info("%s: %s did not converge (%s); solving again with the fallback %s (%s barrier update)", label,
@@ -215,12 +233,15 @@ def solve_guess(study: Study, guess: dict, reshoot: bool = True, recorder_dir: s
     rounds, evals, devals, out = [], 0, 0, {}
     for k in range(cert.max_rounds):
         rec = None if recorder_dir is None else os.path.join(recorder_dir, f"{label}_round{k + 1}.sql")
-        for out in _solve_start(study, steps, guess, reshoot and k == 0, rec, label):
+        solves = _solve_start(study, steps, guess, reshoot and k == 0, rec, label)
+        for out in solves:
             evals += out["model_evals"]
             devals += out["deriv_evals"]
             rounds.append({"steps": list(steps), "driver": out["driver"], "nlp_success": out["success"],
                            "nlp_s": out["nlp_s"], "model_evals": out["model_evals"], "reasons": out["reasons"],
                            **({"barrier": out["barrier"]} if "barrier" in out else {})})
+        # the round's result: its last converged solve (a polish that fails leaves SLSQP's solution)
+        out = next((o for o in reversed(solves) if o["success"]), solves[-1])
         if not out["success"] or not out["reasons"]:
             break
         _log.info("%s: steps %s not certified: %s", label, steps, "; ".join(out["reasons"]))

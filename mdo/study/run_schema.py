@@ -104,6 +104,8 @@ def read_nlp(sec: Section):
                  maxiter=sec.take("maxiter", integer(1), 300),
                  tol=sec.take("tol", number(0.0, strict_lower=True), 1e-3),
                  restarts=sec.take("restarts", integer(0), 0),
+                 polish=sec.take("polish", text(NLP_FALLBACKS), "none"),
+                 polish_tol=sec.take("polish_tol", number(0.0, strict_lower=True), 1e-6),
                  fallback=sec.take("fallback", text(NLP_FALLBACKS), "none"),
                  fallback_maxiter=sec.take("fallback_maxiter", integer(1), 1000),
                  fallback_tol=sec.take("fallback_tol", number(0.0, strict_lower=True), 1e-6))

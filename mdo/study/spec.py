@@ -97,6 +97,8 @@ class NLPStudy:
     maxiter: int = 300
     tol: float = 1e-3
     restarts: int = 0  # SLSQP solved again from its solution while that still gains more than tol
+    polish: str = "none"  # "ipopt": a converged SLSQP solution is solved again by IPOPT at polish_tol
+    polish_tol: float = 1e-6
     fallback: str = "none"  # "ipopt": an NLP the optimizer does not converge is solved again by IPOPT
     fallback_maxiter: int = 1000
     fallback_tol: float = 1e-6
