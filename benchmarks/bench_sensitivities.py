@@ -9,9 +9,12 @@
 3. The same for dymos's MinTimeClimbODE (numpy components, no compiled kernels), 8 segments.
 With --perturbed, the NLP of 1. also from the heuristic laws with perturbed angles of attack
 (deg, phase 1 and 2; the starts of the earlier perturbed-start study; several minutes).
+With --perturbed --polish, each of those starts (and the heuristic's) is solved by the study pipeline
+(mdo.study.pipeline.solve_guess) with `nlp.polish: ipopt`: SLSQP, then IPOPT from SLSQP's solution, and
+the largest difference in m_p between the two kinds of derivatives.
 The last line is JSON.
 
-    python benchmarks/bench_sensitivities.py [--perturbed]
+    python benchmarks/bench_sensitivities.py [--perturbed [--polish]]
 """
 from __future__ import annotations
 
@@ -115,10 +118,46 @@ def _solve(deriv, alpha_deg=None):
             "deriv_evals": int(r["deriv_evals"]), "wall_s": round(float(r["wall_s"]), 3)}
 
 
+def _solve_polished(deriv, alpha_deg=None):
+    """The study pipeline's solve of one start with nlp.polish: ipopt."""
+    from mdo.study import pipeline
+
+    prob, traj = _problem(deriv)
+    st = traj.study
+    st.nlp.polish = "ipopt"
+    laws = None if alpha_deg is None else ascent.heuristic_laws(alpha=np.radians(alpha_deg))
+    guess = traj.transcription.complete_guess(traj, ascent._heuristic_start(st, traj, laws))
+    prob.cleanup()
+    t = time.perf_counter()
+    try:
+        r = pipeline.solve_guess(st, guess, reshoot=False, label=f"{deriv} {alpha_deg}")
+    except Exception as exc:  # a failed solve is a figure too
+        return {"error": f"{type(exc).__name__}: {exc}"[:300]}
+    return {"certified": bool(r["certified"]), "driver": r["driver"], "m_p_kg": round(float(r["objective_nlp"]), 2),
+            "solves": [f"{x['driver']} {'converged' if x['nlp_success'] else 'not converged'}" for x in r["rounds"]],
+            "model_evals": int(r["model_evals"]), "wall_s": round(time.perf_counter() - t, 2)}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--perturbed", action="store_true", help="also the perturbed heuristic starts")
+    ap.add_argument("--polish", action="store_true",
+                    help="with --perturbed: only the starts, by the study pipeline with nlp.polish: ipopt")
     args = ap.parse_args(argv)
+    if args.polish:
+        if not args.perturbed:
+            ap.error("--polish goes with --perturbed")
+        logging.basicConfig(level=logging.WARNING)
+        runs = {}
+        for a in (None,) + PERTURBED:
+            key = "heuristic" if a is None else f"{a[0]}/{a[1]} deg"
+            runs[key] = {d: _solve_polished(d, a) for d in ("exact", "fd")}
+            print(key, runs[key], flush=True)
+        diffs = {k: round(abs(v["exact"]["m_p_kg"] - v["fd"]["m_p_kg"]), 2) for k, v in runs.items()
+                 if "m_p_kg" in v["exact"] and "m_p_kg" in v["fd"]}
+        print(json.dumps({"polished": runs, "m_p_diff_exact_fd_kg": diffs,
+                          "m_p_diff_exact_fd_kg_max": max(diffs.values()) if diffs else None}))
+        return 0
     logging.basicConfig(level=logging.WARNING)
     figures = {}
     fine = {}
