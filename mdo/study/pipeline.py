@@ -194,8 +194,9 @@ def fallback_driver(study: Study, recorder: str | None = None, mu_strategy: str 
 
 def _solve_start(study: Study, steps, guess: dict, reshoot: bool, rec: str | None, label: str) -> list[dict]:
     """One round: the study's driver on the grid `steps` from `guess` (re-shot into multiple shooting if asked);
-    if it does not converge, the fallback driver from the same start, with each of FALLBACK_BARRIERS in turn
-    until one converges. Returns the solves' figures in order."""
+    if it converges and the study asks for a polish, IPOPT from its solution; if it does not converge, the
+    fallback driver from the same start, with each of FALLBACK_BARRIERS in turn until one converges. Returns the
+    solves' figures in order."""
     prob, traj = build_problem(study, "multiple", steps=steps, recorder=rec)
     start = single_to_multiple(traj, guess) if reshoot else guess
     outs = [dict(solve_round(study, prob, traj, start, label), driver=study.nlp.optimizer)]
