@@ -4,17 +4,12 @@ candidate evaluated alone, bit for bit, on the ascent's AIDEA problem and on a p
 that is a design variable."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import openmdao.api as om
 import pytest
 
 from mdo.optimize.local_search import fd_points
 from mdo.transcription.guess import set_guess
-
-REPO = Path(__file__).resolve().parents[1]
-
 
 def _design_matrix(prob):
     """Design variable names, sizes, values and bounds, in model units (as evaluate_design_batch takes them)."""
