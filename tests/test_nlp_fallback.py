@@ -33,8 +33,9 @@ def _study(tmp_path, nlp: str = ""):
     return load(path)
 
 
-def _with_fallback(study, fallback):
-    return dataclasses.replace(study, nlp=dataclasses.replace(study.nlp, fallback=fallback))
+def _with_nlp(study, **nlp):
+    """The study with these nlp keys replaced."""
+    return dataclasses.replace(study, nlp=dataclasses.replace(study.nlp, **nlp))
 
 
 def _far_start(study):
@@ -70,8 +71,10 @@ def test_the_fallback_key_reads_and_defaults_to_none(tmp_path):
     ("nlp: {fallback: SLSQP}\n", "nlp.fallback", "one of none, ipopt expected"),
     ("nlp: {fallback_maxiter: 0}\n", "nlp.fallback_maxiter", "an integer >= 1 expected"),
     ("nlp: {fallback_tol: 0}\n", "nlp.fallback_tol", "> 0"),
+    ("nlp: {polish: ipot}\n", "nlp.polish", "did you mean 'ipopt'?"),
+    ("nlp: {polish_tol: 0}\n", "nlp.polish_tol", "> 0"),
 ])
-def test_bad_fallbacks_name_the_key(tmp_path, nlp, key, phrase):
+def test_bad_fallback_and_polish_keys_name_the_key(tmp_path, nlp, key, phrase):
     with pytest.raises(StudyError) as info:
         _study(tmp_path, nlp)
     assert info.value.key == key, str(info.value)
@@ -85,11 +88,11 @@ def test_a_far_start_slsqp_does_not_converge_is_certified_by_the_fallback(tmp_pa
     flown = _flown(study, guess)
     assert 0.0 < flown[0] < 1.0 and np.all(flown[1:] == 0.0), flown  # the start is the mechanism described
 
-    before = pipeline.solve_guess(_with_fallback(study, "none"), guess, label="far")
+    before = pipeline.solve_guess(_with_nlp(study, fallback="none"), guess, label="far")
     assert not before["certified"]
     assert [(r["driver"], r["nlp_success"]) for r in before["rounds"]] == [("SLSQP", False)]
 
-    after = pipeline.solve_guess(_with_fallback(study, "ipopt"), guess, label="far")
+    after = pipeline.solve_guess(_with_nlp(study, fallback="ipopt"), guess, label="far")
     assert after["certified"], after["reasons"]
     assert after["driver"] == "ipopt"
     drivers = [(r["driver"], r["nlp_success"]) for r in after["rounds"]]
@@ -106,8 +109,8 @@ def test_a_far_start_slsqp_does_not_converge_is_certified_by_the_fallback(tmp_pa
 def test_a_start_slsqp_converges_gives_the_same_bits_with_the_fallback(tmp_path):
     study = _study(tmp_path)
     guess = strategies.heuristic(study).guesses[0]
-    a = pipeline.solve_guess(_with_fallback(study, "none"), guess, label="near")
-    b = pipeline.solve_guess(_with_fallback(study, "ipopt"), guess, label="near")
+    a = pipeline.solve_guess(_with_nlp(study, fallback="none"), guess, label="near")
+    b = pipeline.solve_guess(_with_nlp(study, fallback="ipopt"), guess, label="near")
     assert a["certified"] and b["certified"]
     assert a["objective_refined"] == pytest.approx(CYCLOID_TIME, abs=1e-4)
     assert b["objective_refined"] == a["objective_refined"] and b["model_evals"] == a["model_evals"]

@@ -4,16 +4,10 @@ stop where the constraints are met only to its tol and the point is not yet stat
 the optimality conditions themselves."""
 from __future__ import annotations
 
-import dataclasses
-
 import pytest
 
-from mdo.study import StudyError, pipeline, strategies
-from test_nlp_fallback import CYCLOID_TIME, _study, needs_ipopt
-
-
-def _with(study, **nlp):
-    return dataclasses.replace(study, nlp=dataclasses.replace(study.nlp, **nlp))
+from mdo.study import pipeline, strategies
+from test_nlp_fallback import CYCLOID_TIME, _study, _with_nlp, needs_ipopt
 
 
 def test_the_polish_keys_read_and_default_to_none(tmp_path):
@@ -23,23 +17,12 @@ def test_the_polish_keys_read_and_default_to_none(tmp_path):
     assert (st.nlp.polish, st.nlp.polish_tol) == ("ipopt", 1e-8)
 
 
-@pytest.mark.parametrize("nlp, key, phrase", [
-    ("nlp: {polish: ipot}\n", "nlp.polish", "did you mean 'ipopt'?"),
-    ("nlp: {polish_tol: 0}\n", "nlp.polish_tol", "> 0"),
-])
-def test_bad_polish_keys_name_the_key(tmp_path, nlp, key, phrase):
-    with pytest.raises(StudyError) as info:
-        _study(tmp_path, nlp)
-    assert info.value.key == key, str(info.value)
-    assert phrase in str(info.value)
-
-
 @needs_ipopt
 def test_a_converged_slsqp_solution_is_polished_by_ipopt(tmp_path):
     study = _study(tmp_path)
     guess = strategies.heuristic(study).guesses[0]
     plain = pipeline.solve_guess(study, guess, label="plain")
-    polished = pipeline.solve_guess(_with(study, polish="ipopt", polish_tol=1e-10), guess, label="polished")
+    polished = pipeline.solve_guess(_with_nlp(study, polish="ipopt", polish_tol=1e-10), guess, label="polished")
     assert plain["certified"] and polished["certified"]
     assert polished["driver"] == "ipopt polish"
     drivers = [(r["driver"], r["nlp_success"]) for r in polished["rounds"]]
@@ -58,7 +41,7 @@ def test_a_polish_that_fails_leaves_slsqps_solution(tmp_path):
     guess = strategies.heuristic(study).guesses[0]
     plain = pipeline.solve_guess(study, guess, label="plain")
     # one IPOPT iteration at an unreachable tolerance: the polish does not converge
-    failing = _with(study, polish="ipopt", polish_tol=1e-14, fallback_maxiter=1)
+    failing = _with_nlp(study, polish="ipopt", polish_tol=1e-14, fallback_maxiter=1)
     out = pipeline.solve_guess(failing, guess, label="failing")
     drivers = [(r["driver"], r["nlp_success"]) for r in out["rounds"]]
     assert drivers[:2] == [("SLSQP", True), ("ipopt polish", False)]
