@@ -33,6 +33,9 @@ import openmdao.drivers.scipy_optimizer as _scipy_optimizer
 
 log = logging.getLogger(__name__)
 
+# the DriverResult fields a restart adds to
+_COUNTS = ("model_evals", "deriv_evals", "model_time", "deriv_time")
+
 
 class BackoffScipyDriver(om.ScipyOptimizeDriver):
     """`ScipyOptimizeDriver` whose objective treats an `AnalysisError` as a failed, worse point.
@@ -67,12 +70,10 @@ class BackoffScipyDriver(om.ScipyOptimizeDriver):
             # model units: OpenMDAO's _set_design_var sets the value as it is (the unscaling is in _set_design_vars)
             before = float(self._scipy_optimize_result.fun)
             x_before = {k: np.copy(v) for k, v in self.get_design_var_values(driver_scaling=False).items()}
-            counts = (self.result.model_evals, self.result.deriv_evals, self.result.model_time,
-                      self.result.deriv_time)
-            again = self._solve()
-            r = self.result
-            r.model_evals, r.deriv_evals, r.model_time, r.deriv_time = (
-                a + b for a, b in zip(counts, (r.model_evals, r.deriv_evals, r.model_time, r.deriv_time)))
+            counts = [getattr(self.result, f) for f in _COUNTS]
+            again = self._solve()  # (OpenMDAO's run resets the result's counts)
+            for f, earlier in zip(_COUNTS, counts):
+                setattr(self.result, f, getattr(self.result, f) + earlier)
             after = float(self._scipy_optimize_result.fun)
             if again or not after <= before:  # the restart went wrong: back to the solution it started from
                 for name, value in x_before.items():
