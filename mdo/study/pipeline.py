@@ -179,17 +179,18 @@ def fallback_available(study: Study, role: str = "fallback") -> bool:
 
 
 def fallback_driver(study: Study, recorder: str | None = None, mu_strategy: str = FALLBACK_BARRIERS[0],
-                    tol: float | None = None):
-    """The study's fallback gradient driver (nlp.fallback) with IPOPT's barrier update `mu_strategy` (and `tol`,
-    default nlp.fallback_tol), total colouring and, given a path, a recorder of the objective and the design
-    variables (as build_problem records the first driver); None without a fallback."""
+                    role: str = "fallback"):
+    """The study's IPOPT driver for its fallback (nlp.fallback, at nlp.fallback_tol) or, role 'polish', its polish
+    (nlp.polish, at nlp.polish_tol): IPOPT's barrier update `mu_strategy`, total colouring and, given a path, a
+    recorder of the objective and the design variables (as build_problem records the first driver); None where
+    the study has no such step or it cannot run here."""
     n = study.nlp
-    if not (fallback_available(study) or fallback_available(study, "polish")):
+    if not fallback_available(study, role):
         return None
     from mdo.optimize.ipopt import IpoptDriver
 
-    return gradient_driver(IpoptDriver(max_iter=n.fallback_maxiter, tol=n.fallback_tol if tol is None else tol,
-                                       mu_strategy=mu_strategy), recorder)
+    tol = n.fallback_tol if role == "fallback" else n.polish_tol
+    return gradient_driver(IpoptDriver(max_iter=n.fallback_maxiter, tol=tol, mu_strategy=mu_strategy), recorder)
 
 
 def _solve_start(study: Study, steps, guess: dict, reshoot: bool, rec: str | None, label: str) -> list[dict]:
@@ -205,7 +206,7 @@ def _solve_start(study: Study, steps, guess: dict, reshoot: bool, rec: str | Non
         if fallback_available(study, "polish"):
             prec = None if rec is None else rec[:-len(".sql")] + "_polish.sql"
             prob, traj = build_problem(study, "multiple", steps=steps,
-                                       driver=fallback_driver(study, prec, "monotone", study.nlp.polish_tol))
+                                       driver=fallback_driver(study, prec, "monotone", role="polish"))
             outs.append(dict(solve_round(study, prob, traj, outs[0]["solution"], label), driver="ipopt polish"))
             prob.cleanup()
         return outs
