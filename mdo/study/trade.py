@@ -36,7 +36,7 @@ from mdo.errors import InputError
 from mdo.study import results as R
 from mdo.study.spec import Study
 from mdo.study.trade_outputs import sensitivities, table_md, write_trade_csv, write_trade_outputs
-from mdo.study.trade_plan import PointTask, plan_points, point_dir, point_ids, trade_of
+from mdo.study.trade_plan import PointTask, plan_points, point_ids, point_summary_path, read_point_summary, trade_of
 from mdo.study.trade_point import WARM_TRIES, drop_empty, execute_point, point_record
 from mdo.study.trade_point import _figure_of_merit, _warm_guesses  # noqa: F401  (the tests reach them here)
 from mdo.study.trade_schema import TradeStudy, point_study
@@ -51,11 +51,8 @@ def finished_points(out: str, tasks: list[PointTask]) -> dict[str, dict]:
     """Records of the planned points that finished (their values as planned)."""
     done = {}
     for t in tasks:
-        try:
-            rec = R.read_json(os.path.join(point_dir(out, t.point_id), "summary.json"))
-        except (OSError, ValueError):
-            continue
-        if [rec.get("values", {}).get(k) for k in rec.get("values", {})] == list(t.values):
+        rec = read_point_summary(out, t.point_id)
+        if rec is not None and [rec.get("values", {}).get(k) for k in rec.get("values", {})] == list(t.values):
             done[t.point_id] = rec
     return done
 
@@ -85,7 +82,7 @@ def run_trade(study: Study, workers: int = 1, executor: str = "local", out: str 
     def finished(task: PointTask, rec):
         if isinstance(rec, BaseException):
             rec = point_record(task, trade, status="failed", reason=f"{type(rec).__name__}: {rec}")
-            R.write_json(os.path.join(point_dir(out, task.point_id), "summary.json"), rec)
+            R.write_json(point_summary_path(out, task.point_id), rec)
         records[task.point_id] = rec
         write_trade_csv(rd, trade, tasks, records)
         shown = ", ".join(f"{k} = {v:.6g}" for k, v in rec["values"].items())

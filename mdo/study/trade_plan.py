@@ -77,3 +77,18 @@ def trade_of(study: Study) -> TradeStudy:
 
 def point_dir(out: str, pid: str) -> str:
     return os.path.join(out, "points", pid)
+
+
+def point_summary_path(out: str, pid: str) -> str:
+    """The point's record: written last, so a point that has one has finished."""
+    return os.path.join(point_dir(out, pid), "summary.json")
+
+
+def read_point_summary(out: str, pid: str) -> dict | None:
+    """The point's record, or None where it has none (not finished, or its file cut short by a stop)."""
+    from mdo.study import results as R
+
+    try:
+        return R.read_json(point_summary_path(out, pid))
+    except (OSError, ValueError):
+        return None

@@ -11,7 +11,7 @@ import numpy as np
 
 from mdo.study import results as R
 from mdo.study.spec import Study
-from mdo.study.trade_plan import PointTask, point_dir
+from mdo.study.trade_plan import PointTask, point_dir, point_summary_path, read_point_summary
 from mdo.study.trade_schema import TradeStudy, point_study
 
 # one logger for the trade, as before it was split into modules
@@ -34,11 +34,8 @@ def _warm_guesses(task: PointTask, point: Study, n: int = WARM_TRIES) -> list[tu
         if len(out) == n:
             break
         d = point_dir(task.out, anc)
-        try:
-            rec = R.read_json(os.path.join(d, "summary.json"))
-        except (OSError, ValueError):
-            continue
-        if not rec.get("certified") or not rec.get("best"):
+        rec = read_point_summary(task.out, anc)
+        if rec is None or not rec.get("certified") or not rec.get("best"):
             continue
         g = R.guess_from_json(R.read_json(os.path.join(d, "solutions", f"{rec['best']['id']}.json"))["solution"])
         g["parameters"] = {p: np.atleast_1d(float(v)) for p, (v, _) in point.parameters.items()}
@@ -138,7 +135,7 @@ def execute_point(task: PointTask) -> dict:
                        reason=None if best else " | ".join(f"{r['run']}: {_reason(r)}" for r in runs),
                        wall_s=time.perf_counter() - t0)
     drop_empty(rd, ("runs", "recorders", "figures"))
-    R.write_json(rd.sub("summary.json"), rec)
+    R.write_json(point_summary_path(task.out, task.point_id), rec)
     return rec
 
 
