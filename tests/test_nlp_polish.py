@@ -40,10 +40,28 @@ def test_a_polish_that_fails_leaves_slsqps_solution(tmp_path):
     study = _study(tmp_path)
     guess = strategies.heuristic(study).guesses[0]
     plain = pipeline.solve_guess(study, guess, label="plain")
-    # one IPOPT iteration at an unreachable tolerance: the polish does not converge
+    # one IPOPT iteration at an unreachable tolerance: the polish does not converge, and its point is no better
     failing = _with_nlp(study, polish="ipopt", polish_tol=1e-14, fallback_maxiter=1)
     out = pipeline.solve_guess(failing, guess, label="failing")
     drivers = [(r["driver"], r["nlp_success"]) for r in out["rounds"]]
     assert drivers[:2] == [("SLSQP", True), ("ipopt polish", False)]
     assert out["driver"] == "SLSQP" and out["certified"]
     assert out["objective_nlp"] == plain["objective_nlp"]
+
+
+@needs_ipopt
+def test_a_polish_stopped_short_at_a_better_certified_point_is_kept(tmp_path):
+    """IPOPT's tolerance is far tighter than SLSQP's: a polish can improve the solution and still stop short of
+    it. The certification decides, with the refined objective."""
+    study = _study(tmp_path)
+    guess = strategies.heuristic(study).guesses[0]
+    plain = pipeline.solve_guess(study, guess, label="plain")
+    # an unreachable tolerance: IPOPT runs to its iteration limit
+    short = _with_nlp(study, polish="ipopt", polish_tol=1e-14, fallback_maxiter=100)
+    out = pipeline.solve_guess(short, guess, label="short")
+    drivers = [(r["driver"], r["nlp_success"]) for r in out["rounds"]]
+    assert drivers[:2] == [("SLSQP", True), ("ipopt polish", False)]
+    assert out["driver"] == "ipopt polish" and out["certified"]
+    assert "Maximum number of iterations" in out["polish_stopped"]
+    assert out["objective_refined"] < plain["objective_refined"]
+    assert out["objective_refined"] == pytest.approx(CYCLOID_TIME, abs=1e-4)

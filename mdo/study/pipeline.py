@@ -224,6 +224,22 @@ def _solve_start(study: Study, steps, guess: dict, reshoot: bool, rec: str | Non
     return outs
 
 
+def _round_result(solves: list[dict]) -> dict:
+    """The round's result: its last converged solve. A polish that stopped short of IPOPT's tolerance still
+    replaces SLSQP's solution where the refinement certifies its point and its refined objective is lower: the
+    certification is what every answer of the platform rests on, and IPOPT's tolerance is far tighter than
+    SLSQP's. On the ascent, from the heuristic's SLSQP solution (196 265.7 kg, exact derivatives) IPOPT reaches a
+    local solution near 196 249 kg, and there its dual infeasibility jumps between 5e-5 and 2e-2 until its
+    iteration limit. Such a result keeps the polish's exit status under 'polish_stopped'."""
+    done = next((o for o in reversed(solves) if o["success"]), solves[-1])
+    last = solves[-1]
+    polish_certified = last["reasons"][1:] == []  # an unconverged solve's first reason is the NLP's status
+    if (last is not done and done["success"] and last["driver"] == "ipopt polish" and polish_certified
+            and last["objective_refined"] < done["objective_refined"]):
+        return dict(last, success=True, reasons=[], polish_stopped=last["reasons"][0])
+    return done
+
+
 def solve_guess(study: Study, guess: dict, reshoot: bool = True, recorder_dir: str | None = None,
                 label: str = "solve") -> dict:
     """Converge and certify one first guess, growing the grid until certified (see the module docstring).
@@ -242,8 +258,7 @@ def solve_guess(study: Study, guess: dict, reshoot: bool = True, recorder_dir: s
             rounds.append({"steps": list(steps), "driver": out["driver"], "nlp_success": out["success"],
                            "nlp_s": out["nlp_s"], "model_evals": out["model_evals"], "reasons": out["reasons"],
                            **({"barrier": out["barrier"]} if "barrier" in out else {})})
-        # the round's result: its last converged solve (a polish that fails leaves SLSQP's solution)
-        out = next((o for o in reversed(solves) if o["success"]), solves[-1])
+        out = _round_result(solves)
         if not out["success"] or not out["reasons"]:
             break
         _log.info("%s: steps %s not certified: %s", label, steps, "; ".join(out["reasons"]))
