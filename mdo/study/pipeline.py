@@ -233,9 +233,10 @@ def _round_result(solves: list[dict]) -> dict:
     iteration limit. Such a result keeps the polish's exit status under 'polish_stopped'."""
     done = next((o for o in reversed(solves) if o["success"]), solves[-1])
     last = solves[-1]
+    if last is done or last["driver"] != "ipopt polish":
+        return done
     polish_certified = last["reasons"][1:] == []  # an unconverged solve's first reason is the NLP's status
-    if (last is not done and done["success"] and last["driver"] == "ipopt polish" and polish_certified
-            and last["objective_refined"] < done["objective_refined"]):
+    if polish_certified and last["objective_refined"] < done["objective_refined"]:
         return dict(last, success=True, reasons=[], polish_stopped=last["reasons"][0])
     return done
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mdo.errors import InputError
+from mdo.study import results as R
 from mdo.study.spec import Study
 from mdo.study.trade_schema import TradeStudy
 
@@ -86,8 +87,6 @@ def point_summary_path(out: str, pid: str) -> str:
 
 def read_point_summary(out: str, pid: str) -> dict | None:
     """The point's record, or None where it has none (not finished, or its file cut short by a stop)."""
-    from mdo.study import results as R
-
     try:
         return R.read_json(point_summary_path(out, pid))
     except (OSError, ValueError):
