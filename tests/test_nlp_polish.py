@@ -35,16 +35,22 @@ def test_a_converged_slsqp_solution_is_polished_by_ipopt(tmp_path):
     assert abs(polished["objective_nlp"] - CYCLOID_TIME) <= abs(plain["objective_nlp"] - CYCLOID_TIME) + 1e-9
 
 
-@needs_ipopt
-def test_a_polish_that_fails_leaves_slsqps_solution(tmp_path):
+def _unconverged_polish(tmp_path, iterations):
+    """SLSQP's solve of the brachistochrone alone, and with a polish at an unreachable tolerance capped at this many
+    IPOPT iterations (so it does not converge)."""
     study = _study(tmp_path)
     guess = strategies.heuristic(study).guesses[0]
     plain = pipeline.solve_guess(study, guess, label="plain")
-    # one IPOPT iteration at an unreachable tolerance: the polish does not converge, and its point is no better
-    failing = _with_nlp(study, polish="ipopt", polish_tol=1e-14, fallback_maxiter=1)
-    out = pipeline.solve_guess(failing, guess, label="failing")
-    drivers = [(r["driver"], r["nlp_success"]) for r in out["rounds"]]
-    assert drivers[:2] == [("SLSQP", True), ("ipopt polish", False)]
+    short = _with_nlp(study, polish="ipopt", polish_tol=1e-14, fallback_maxiter=iterations)
+    out = pipeline.solve_guess(short, guess, label="short")
+    assert [(r["driver"], r["nlp_success"]) for r in out["rounds"]][:2] == [("SLSQP", True), ("ipopt polish", False)]
+    return plain, out
+
+
+@needs_ipopt
+def test_a_polish_that_fails_leaves_slsqps_solution(tmp_path):
+    # one IPOPT iteration: the polish does not converge, and its point is no better
+    plain, out = _unconverged_polish(tmp_path, 1)
     assert out["driver"] == "SLSQP" and out["certified"]
     assert out["objective_nlp"] == plain["objective_nlp"]
 
@@ -53,14 +59,7 @@ def test_a_polish_that_fails_leaves_slsqps_solution(tmp_path):
 def test_a_polish_stopped_short_at_a_better_certified_point_is_kept(tmp_path):
     """IPOPT's tolerance is far tighter than SLSQP's: a polish can improve the solution and still stop short of
     it. The certification decides, with the refined objective."""
-    study = _study(tmp_path)
-    guess = strategies.heuristic(study).guesses[0]
-    plain = pipeline.solve_guess(study, guess, label="plain")
-    # an unreachable tolerance: IPOPT runs to its iteration limit
-    short = _with_nlp(study, polish="ipopt", polish_tol=1e-14, fallback_maxiter=100)
-    out = pipeline.solve_guess(short, guess, label="short")
-    drivers = [(r["driver"], r["nlp_success"]) for r in out["rounds"]]
-    assert drivers[:2] == [("SLSQP", True), ("ipopt polish", False)]
+    plain, out = _unconverged_polish(tmp_path, 100)  # IPOPT runs to its iteration limit
     assert out["driver"] == "ipopt polish" and out["certified"]
     assert "Maximum number of iterations" in out["polish_stopped"]
     assert out["objective_refined"] < plain["objective_refined"]

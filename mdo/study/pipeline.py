@@ -17,8 +17,8 @@ with or without it.
 
 A polish (`nlp.polish: ipopt`): an NLP SLSQP does converge is solved again by IPOPT from SLSQP's solution at
 `nlp.polish_tol`. SLSQP's test is on the step's change in the objective, with the constraints met to its tol;
-IPOPT's is on the optimality conditions. The polished solution is the round's if IPOPT converges; otherwise
-SLSQP's stays.
+IPOPT's is on the optimality conditions. The polished solution is the round's if IPOPT converges, or if it
+stops short at a certified point better than SLSQP's (`_round_result`); otherwise SLSQP's stays.
 """
 from __future__ import annotations
 
