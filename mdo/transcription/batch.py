@@ -44,7 +44,7 @@ FAIL_PENALTY = 1.0e12
 
 
 def _distinct_lanes(spec, inp, pn, lanes, pvals, prev_final, fed):
-    """The candidates of one parameter group that phase pn must propagate: (lanes, the distinct ones, for
+    """The candidates of one parameter group that phase pn must propagate: (the distinct ones among lanes, for
     each of lanes its index among them or None when all are distinct, their parameters).
 
     A gradient stencil in single shooting is 2 D candidates that differ in one variable each: those that
@@ -56,7 +56,7 @@ def _distinct_lanes(spec, inp, pn, lanes, pvals, prev_final, fed):
     """
     m = len(lanes)
     if m < 2:
-        return lanes, lanes, None, pvals
+        return lanes, None, pvals
     cols = [v[lanes].reshape(m, -1) for k, v in inp.items() if k.startswith(pn + ".")]
     dynamic = {p.name for p in spec.params if p.dynamic}  # one value per lane; the others are the group's
     cols += [np.reshape(pvals[k], (m, 1)) for k in dynamic]
@@ -68,9 +68,9 @@ def _distinct_lanes(spec, inp, pn, lanes, pvals, prev_final, fed):
     rows = key.view(np.dtype((np.void, key.dtype.itemsize * key.shape[1]))).ravel()
     _, keep, inv = np.unique(rows, return_index=True, return_inverse=True)
     if keep.size == m:
-        return lanes, lanes, None, pvals
+        return lanes, None, pvals
     pv = {k: (v[keep] if k in dynamic else v) for k, v in pvals.items()}
-    return lanes, lanes[keep], inv.ravel(), pv
+    return lanes[keep], inv.ravel(), pv
 
 
 class BatchEvaluator:
@@ -189,7 +189,7 @@ class BatchEvaluator:
             if ph.time_comp:  # set_time_options: the phase's own initial time, or the previous phase's end
                 t_init = (inp[f"{pn}.design.t_initial"] if ph.is_first else prev_t_final).reshape(n)
                 fed = t_init if ph.feeds_time else None  # the ODE's 'time' starts there, per candidate
-            runs = [_distinct_lanes(spec, inp, pn, lanes, pvals, prev_final, fed) for lanes, pvals in groups]
+            runs = [(lanes, *_distinct_lanes(spec, inp, pn, lanes, pvals, prev_final, fed)) for lanes, pvals in groups]
             for lanes, sub, inv, pv_sub in runs:
                 res = ph.transcription.batch_propagate(N, inp, pn, sub, pv_sub, U, DT, prev_final, fed)
                 a, b, c, d, pk, fr = res if inv is None else (None if v is None else v[..., inv] for v in res)
